@@ -1,0 +1,5 @@
+//! The `recede` command line.
+
+fn main() {
+    println!("recede");
+}

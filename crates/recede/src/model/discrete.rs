@@ -1,0 +1,94 @@
+use super::{lift, Dynamics, Scalar};
+
+/// How continuous dynamics become a discrete map over one sample time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Explicit Euler, `x+ = x + T f(x, u)` (the seed's choice).
+    #[default]
+    Euler,
+    /// Classical fourth-order Runge-Kutta with one step per sample.
+    Rk4,
+}
+
+/// Continuous dynamics discretised with a sample time and an [`Integrator`]:
+/// the discrete map `x+ = F(x, u)` that the multiple-shooting problems use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Discretized<M> {
+    /// The continuous model.
+    pub model: M,
+    /// Sample time in seconds.
+    pub dt: f64,
+    /// Integration rule.
+    pub integrator: Integrator,
+}
+
+impl<M> Discretized<M> {
+    /// Wraps `model` with sample time `dt` and `integrator`.
+    pub fn new(model: M, dt: f64, integrator: Integrator) -> Self {
+        Self {
+            model,
+            dt,
+            integrator,
+        }
+    }
+
+    /// The discrete map `F(x, u)` over one sample.
+    #[inline]
+    pub fn step<S: Scalar, const NX: usize, const NU: usize>(
+        &self,
+        x: &[S; NX],
+        u: &[S; NU],
+    ) -> [S; NX]
+    where
+        M: Dynamics<NX, NU>,
+    {
+        let dt = self.dt;
+        match self.integrator {
+            Integrator::Euler => {
+                let f = self.model.rhs(x, u);
+                std::array::from_fn(|i| x[i] + f[i] * dt)
+            }
+            Integrator::Rk4 => {
+                let k1 = self.model.rhs(x, u);
+                let x2: [S; NX] = std::array::from_fn(|i| x[i] + k1[i] * (0.5 * dt));
+                let k2 = self.model.rhs(&x2, u);
+                let x3: [S; NX] = std::array::from_fn(|i| x[i] + k2[i] * (0.5 * dt));
+                let k3 = self.model.rhs(&x3, u);
+                let x4: [S; NX] = std::array::from_fn(|i| x[i] + k3[i] * dt);
+                let k4 = self.model.rhs(&x4, u);
+                let sixth: S = lift(dt / 6.0);
+                std::array::from_fn(|i| x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * sixth)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Unicycle;
+
+    #[test]
+    fn euler_matches_the_seed_formula() {
+        let d = Discretized::new(Unicycle, 0.1, Integrator::Euler);
+        let x = d.step(&[1.0, 2.0, 0.3], &[0.5, -0.2]);
+        assert!((x[0] - (1.0 + 0.1 * 0.5 * 0.3f64.cos())).abs() < 1e-15);
+        assert!((x[1] - (2.0 + 0.1 * 0.5 * 0.3f64.sin())).abs() < 1e-15);
+        assert!((x[2] - (0.3 - 0.02)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn rk4_matches_the_exact_arc_of_a_turning_unicycle() {
+        // Constant v, omega: the exact solution is a circular arc.
+        let (v, w, t) = (0.6, 0.7, 0.2);
+        let d = Discretized::new(Unicycle, t, Integrator::Rk4);
+        let x = d.step(&[0.0, 0.0, 0.4], &[v, w]);
+        let th1 = 0.4 + w * t;
+        let ex = v / w * (th1.sin() - 0.4f64.sin());
+        let ey = -v / w * (th1.cos() - 0.4f64.cos());
+        assert!((x[0] - ex).abs() < 1e-6, "{} vs {ex}", x[0]);
+        assert!((x[1] - ey).abs() < 1e-6);
+        assert!((x[2] - th1).abs() < 1e-14);
+    }
+}

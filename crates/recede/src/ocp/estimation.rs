@@ -1,0 +1,227 @@
+use super::{weighted_sq, Bounds, Ocp, StageHessian};
+use crate::model::{lift, wrap_angle, Discretized, Dynamics, Measurement, Scalar};
+use nalgebra::{SMatrix, SVector};
+use num_dual::DualSVec64;
+
+/// The MHE problem: the state trajectory that best explains a window of measurements and
+/// commanded controls.
+///
+/// `min |x_0 - xbar|_P^2 + sum_{k<=M} |y_k - h(x_k)|_V^2 + sum_{k<M} |um_k - u_k|_W^2`
+/// subject to the discretised dynamics and box bounds, with `x_0` free. The estimate is
+/// `x_M`. Weights are diagonal; angle outputs are wrapped; a masked output (see
+/// [`Measurement::informative`]) contributes nothing. The window is updated in place.
+#[derive(Debug, Clone)]
+pub struct EstimationOcp<M, H, const NX: usize, const NU: usize, const NY: usize> {
+    /// The discretised model.
+    pub model: Discretized<M>,
+    /// The sensor model.
+    pub sensor: H,
+    /// Measurements `y_0..y_M` (`M + 1` entries).
+    pub measurements: Vec<[f64; NY]>,
+    /// Which outputs of each measurement count (`M + 1` entries).
+    pub masks: Vec<[bool; NY]>,
+    /// Commanded controls `um_0..um_{M-1}` (`M` entries).
+    pub controls: Vec<[f64; NU]>,
+    /// Diagonal of the measurement weight V.
+    pub measurement_weight: [f64; NY],
+    /// Diagonal of the control weight W.
+    pub control_weight: [f64; NU],
+    /// Optional arrival cost: prior mean `xbar` and the diagonal of its weight P.
+    pub arrival: Option<([f64; NX], [f64; NX])>,
+    /// Bounds on every state.
+    pub state_bounds: Bounds<NX>,
+    /// Bounds on every control.
+    pub control_bounds: Bounds<NU>,
+    state_angles: [bool; NX],
+    output_angles: [bool; NY],
+}
+
+impl<M, H, const NX: usize, const NU: usize, const NY: usize> EstimationOcp<M, H, NX, NU, NY>
+where
+    M: Dynamics<NX, NU>,
+    H: Measurement<NX, NY>,
+{
+    /// An estimation problem over an empty window; fill it with [`EstimationOcp::set_window`].
+    pub fn new(
+        model: Discretized<M>,
+        sensor: H,
+        measurement_weight: [f64; NY],
+        control_weight: [f64; NU],
+    ) -> Self {
+        let state_angles = model.model.angle_states();
+        let output_angles = sensor.angle_outputs();
+        Self {
+            model,
+            sensor,
+            measurements: Vec::new(),
+            masks: Vec::new(),
+            controls: Vec::new(),
+            measurement_weight,
+            control_weight,
+            arrival: None,
+            state_bounds: Bounds::free(),
+            control_bounds: Bounds::free(),
+            state_angles,
+            output_angles,
+        }
+    }
+
+    /// Replaces the window: `controls.len() + 1` measurements with their masks.
+    /// Reuses the existing storage where the sizes allow.
+    pub fn set_window(
+        &mut self,
+        measurements: &[[f64; NY]],
+        masks: &[[bool; NY]],
+        controls: &[[f64; NU]],
+    ) {
+        debug_assert_eq!(measurements.len(), controls.len() + 1);
+        debug_assert_eq!(measurements.len(), masks.len());
+        self.measurements.clear();
+        self.measurements.extend_from_slice(measurements);
+        self.masks.clear();
+        self.masks.extend_from_slice(masks);
+        self.controls.clear();
+        self.controls.extend_from_slice(controls);
+    }
+
+    #[inline]
+    fn output_residual<S: Scalar>(&self, k: usize, x: &[S; NX]) -> [S; NY] {
+        let h = self.sensor.measure(x);
+        let y = &self.measurements[k];
+        std::array::from_fn(|i| {
+            let e = lift::<S>(y[i]) - h[i];
+            if self.output_angles[i] {
+                wrap_angle(e)
+            } else {
+                e
+            }
+        })
+    }
+
+    #[inline]
+    fn output_weight(&self, k: usize) -> [f64; NY] {
+        let m = &self.masks[k];
+        std::array::from_fn(|i| {
+            if m[i] {
+                self.measurement_weight[i]
+            } else {
+                0.0
+            }
+        })
+    }
+
+    #[inline]
+    fn measurement_cost<S: Scalar>(&self, k: usize, x: &[S; NX]) -> S {
+        weighted_sq(&self.output_residual(k, x), &self.output_weight(k))
+    }
+
+    fn arrival_cost<S: Scalar>(&self, x: &[S; NX]) -> S {
+        match &self.arrival {
+            None => lift(0.0),
+            Some((xbar, p)) => {
+                let e: [S; NX] = std::array::from_fn(|i| {
+                    let d = x[i] - xbar[i];
+                    if self.state_angles[i] {
+                        wrap_angle(d)
+                    } else {
+                        d
+                    }
+                });
+                weighted_sq(&e, p)
+            }
+        }
+    }
+
+    /// The Gauss-Newton Hessian `2 J' V J` of the measurement cost at stage `k`.
+    fn measurement_gn(&self, k: usize, x: &[f64; NX]) -> SMatrix<f64, NX, NX> {
+        let xd: [DualSVec64<NX>; NX] =
+            std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+        let r = self.output_residual(k, &xd);
+        let w = self.output_weight(k);
+        let mut h = SMatrix::<f64, NX, NX>::zeros();
+        for (ri, wi) in r.iter().zip(w) {
+            if wi != 0.0 {
+                let j: SVector<f64, NX> =
+                    ri.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
+                h += j * j.transpose() * (2.0 * wi);
+            }
+        }
+        h
+    }
+}
+
+impl<M, H, const NX: usize, const NU: usize, const NY: usize> Ocp<NX, NU>
+    for EstimationOcp<M, H, NX, NU, NY>
+where
+    M: Dynamics<NX, NU>,
+    H: Measurement<NX, NY>,
+{
+    fn horizon(&self) -> usize {
+        self.controls.len()
+    }
+
+    fn fixed_initial_state(&self) -> Option<[f64; NX]> {
+        None
+    }
+
+    #[inline]
+    fn dynamics<S: Scalar>(&self, _k: usize, x: &[S; NX], u: &[S; NU]) -> [S; NX] {
+        self.model.step(x, u)
+    }
+
+    #[inline]
+    fn stage_cost<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> S {
+        let um = &self.controls[k];
+        let eu: [S; NU] = std::array::from_fn(|i| lift::<S>(um[i]) - u[i]);
+        let mut cost = self.measurement_cost(k, x) + weighted_sq(&eu, &self.control_weight);
+        if k == 0 {
+            cost += self.arrival_cost(x);
+        }
+        cost
+    }
+
+    #[inline]
+    fn terminal_cost<S: Scalar>(&self, x: &[S; NX]) -> S {
+        let mut cost = self.measurement_cost(self.horizon(), x);
+        if self.horizon() == 0 {
+            cost += self.arrival_cost(x);
+        }
+        cost
+    }
+
+    fn state_bounds(&self, _k: usize) -> Bounds<NX> {
+        self.state_bounds
+    }
+
+    fn control_bounds(&self, _k: usize) -> Bounds<NU> {
+        self.control_bounds
+    }
+
+    fn gauss_newton_stage(
+        &self,
+        k: usize,
+        x: &[f64; NX],
+        _u: &[f64; NU],
+        h: &mut StageHessian<NX, NU>,
+    ) -> bool {
+        h.xx = self.measurement_gn(k, x);
+        if k == 0 {
+            if let Some((_, p)) = &self.arrival {
+                h.xx += SMatrix::from_diagonal(&(*p).into()) * 2.0;
+            }
+        }
+        h.ux = SMatrix::zeros();
+        h.uu = SMatrix::from_diagonal(&self.control_weight.into()) * 2.0;
+        true
+    }
+
+    fn gauss_newton_terminal(&self, x: &[f64; NX], h: &mut SMatrix<f64, NX, NX>) -> bool {
+        *h = self.measurement_gn(self.horizon(), x);
+        if self.horizon() == 0 {
+            if let Some((_, p)) = &self.arrival {
+                *h += SMatrix::from_diagonal(&(*p).into()) * 2.0;
+            }
+        }
+        true
+    }
+}

@@ -1,0 +1,153 @@
+use super::{weighted_sq, Bounds, CircleObstacle, Ocp, StageHessian};
+use crate::model::{wrap_angle, Discretized, Dynamics, Scalar};
+use nalgebra::SMatrix;
+
+/// The MPC problem: track a reference (a goal is a constant one) from a fixed first state.
+///
+/// `min sum_{k<N} |x_k - xr_k|_Q^2 + |u_k - ur_k|_R^2 + |x_N - xr_N|_{Qf}^2` subject to the
+/// discretised dynamics, `x_0 = xhat`, box bounds and optional round obstacles. The
+/// weights are diagonal; the residual of an angle state is wrapped to (-pi, pi].
+/// Everything that changes between solves (first state, reference) is a public field or a
+/// setter and is updated in place.
+#[derive(Debug, Clone)]
+pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
+    /// The discretised model.
+    pub model: Discretized<M>,
+    /// The fixed first state `xhat`.
+    pub initial_state: [f64; NX],
+    /// State reference per stage, `N + 1` entries.
+    pub state_ref: Vec<[f64; NX]>,
+    /// Control reference per stage, `N` entries.
+    pub control_ref: Vec<[f64; NU]>,
+    /// Diagonal of the state weight Q.
+    pub state_weight: [f64; NX],
+    /// Diagonal of the control weight R.
+    pub control_weight: [f64; NU],
+    /// Diagonal of the terminal weight Qf (zero for none).
+    pub terminal_weight: [f64; NX],
+    /// Bounds on every state after the first.
+    pub state_bounds: Bounds<NX>,
+    /// Bounds on every control.
+    pub control_bounds: Bounds<NU>,
+    /// Round obstacles on the first two state components, enforced at every stage.
+    pub obstacles: Vec<CircleObstacle>,
+    angles: [bool; NX],
+}
+
+impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> TrackingOcp<M, NX, NU> {
+    /// A regulation problem to the constant goal `(x_goal, u_goal)` over `horizon` steps.
+    pub fn new(
+        model: Discretized<M>,
+        horizon: usize,
+        x_goal: [f64; NX],
+        u_goal: [f64; NU],
+        state_weight: [f64; NX],
+        control_weight: [f64; NU],
+    ) -> Self {
+        let angles = model.model.angle_states();
+        Self {
+            model,
+            initial_state: [0.0; NX],
+            state_ref: vec![x_goal; horizon + 1],
+            control_ref: vec![u_goal; horizon],
+            state_weight,
+            control_weight,
+            terminal_weight: [0.0; NX],
+            state_bounds: Bounds::free(),
+            control_bounds: Bounds::free(),
+            obstacles: Vec::new(),
+            angles,
+        }
+    }
+
+    /// Sets a constant goal at every stage.
+    pub fn set_goal(&mut self, x_goal: [f64; NX], u_goal: [f64; NU]) {
+        self.state_ref.iter_mut().for_each(|r| *r = x_goal);
+        self.control_ref.iter_mut().for_each(|r| *r = u_goal);
+    }
+
+    #[inline]
+    fn state_residual<S: Scalar>(&self, x: &[S; NX], r: &[f64; NX]) -> [S; NX] {
+        std::array::from_fn(|i| {
+            let e = x[i] - r[i];
+            if self.angles[i] {
+                wrap_angle(e)
+            } else {
+                e
+            }
+        })
+    }
+}
+
+impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for TrackingOcp<M, NX, NU> {
+    fn horizon(&self) -> usize {
+        self.control_ref.len()
+    }
+
+    fn fixed_initial_state(&self) -> Option<[f64; NX]> {
+        Some(self.initial_state)
+    }
+
+    #[inline]
+    fn dynamics<S: Scalar>(&self, _k: usize, x: &[S; NX], u: &[S; NU]) -> [S; NX] {
+        self.model.step(x, u)
+    }
+
+    #[inline]
+    fn stage_cost<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> S {
+        let ex = self.state_residual(x, &self.state_ref[k]);
+        let ur = &self.control_ref[k];
+        let eu: [S; NU] = std::array::from_fn(|i| u[i] - ur[i]);
+        weighted_sq(&ex, &self.state_weight) + weighted_sq(&eu, &self.control_weight)
+    }
+
+    #[inline]
+    fn terminal_cost<S: Scalar>(&self, x: &[S; NX]) -> S {
+        let n = self.horizon();
+        let ex = self.state_residual(x, &self.state_ref[n]);
+        weighted_sq(&ex, &self.terminal_weight)
+    }
+
+    fn state_bounds(&self, _k: usize) -> Bounds<NX> {
+        self.state_bounds
+    }
+
+    fn control_bounds(&self, _k: usize) -> Bounds<NU> {
+        self.control_bounds
+    }
+
+    fn num_path_constraints(&self) -> usize {
+        self.obstacles.len()
+    }
+
+    fn path_constraints<S: Scalar>(
+        &self,
+        _k: usize,
+        x: &[S; NX],
+        _u: Option<&[S; NU]>,
+        out: &mut [S],
+    ) {
+        for (o, g) in self.obstacles.iter().zip(out.iter_mut()) {
+            *g = o.constraint(x[0], x[1]);
+        }
+    }
+
+    fn gauss_newton_stage(
+        &self,
+        _k: usize,
+        _x: &[f64; NX],
+        _u: &[f64; NU],
+        h: &mut StageHessian<NX, NU>,
+    ) -> bool {
+        // The residuals are affine (the wrap only shifts them), so this is the exact Hessian.
+        h.xx = SMatrix::from_diagonal(&self.state_weight.into()) * 2.0;
+        h.ux = SMatrix::zeros();
+        h.uu = SMatrix::from_diagonal(&self.control_weight.into()) * 2.0;
+        true
+    }
+
+    fn gauss_newton_terminal(&self, _x: &[f64; NX], h: &mut SMatrix<f64, NX, NX>) -> bool {
+        *h = SMatrix::from_diagonal(&self.terminal_weight.into()) * 2.0;
+        true
+    }
+}

@@ -1,0 +1,1 @@
+//! The structure-exploiting interior-point solver.
