@@ -1,1 +1,404 @@
 //! Scenarios: TOML files read with serde, validated before anything runs, and the built-in presets.
+//!
+//! A [`Scenario`] is everything a closed-loop run needs besides the seed: the sample time and
+//! integrator, the start, the goal (or a moving reference), the MPC and estimator settings,
+//! the noise, and any obstacles. All units are SI and angles are in radians; TOML's `inf` and
+//! `-inf` leave a bound open.
+//!
+//! ```
+//! use recede::scenario::{self, Scenario};
+//!
+//! let seed = Scenario::builtin("seed").unwrap();
+//! assert_eq!(seed.steps_limit(), 400);
+//! assert_eq!(seed.mpc.horizon, 30);
+//! assert_eq!(scenario::builtin_names(), ["seed", "workshop", "tracking", "obstacle"]);
+//!
+//! // Edit a preset's text and load it back: every problem is found before anything runs.
+//! let text = scenario::builtin_toml("seed").unwrap().replace("horizon = 30", "horizon = 0");
+//! let err = Scenario::from_toml_str(&text).unwrap_err();
+//! assert_eq!(err.to_string(), "mpc.horizon: must be at least 1, got 0");
+//! ```
+//!
+//! The four presets ([`builtin_names`]) are TOML files compiled into the library;
+//! [`builtin_toml`] returns the commented text, the template to copy and edit.
+
+mod error;
+mod presets;
+mod validate;
+
+pub use error::ScenarioError;
+pub use presets::{builtin_names, builtin_toml, DEFAULT_SCENARIO};
+pub use validate::{MAX_HORIZON, MAX_STEPS};
+
+use crate::model::Integrator;
+use crate::ocp::{Bounds, CircleObstacle};
+use crate::sim::noise::{NoiseError, NoiseSource};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A closed-loop scenario, as read from a TOML file.
+///
+/// Build one with [`Scenario::from_toml_str`], [`Scenario::from_file`] or
+/// [`Scenario::builtin`], which all validate; a scenario assembled or edited in code should
+/// be checked with [`Scenario::validate`] before it is run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name (letters, digits, `-`, `_`, `.`), used for run folders.
+    pub name: String,
+    /// Free text describing the scenario (default empty).
+    #[serde(default)]
+    pub description: String,
+    /// Sample time, s.
+    pub dt: f64,
+    /// How the dynamics are discretised (default `euler`).
+    #[serde(default)]
+    pub integrator: Integrator,
+    /// Time limit, s: the run stops after [`Scenario::steps_limit`] steps at most.
+    pub duration: f64,
+    /// Initial state `[px, py, theta]` of the ground truth and of the estimate.
+    pub start: [f64; 3],
+    /// Goal state `[px, py, theta]`; with a line reference, the point the line ends at and
+    /// then holds.
+    pub goal: [f64; 3],
+    /// Control at the goal `[v, omega]` (default `[0, 0]`).
+    #[serde(default)]
+    pub goal_control: [f64; 2],
+    /// The run stops when `|x_est - goal|_2 <= goal_tolerance`.
+    pub goal_tolerance: f64,
+    /// Robot diameter, m: for drawing, and for the obstacle clearance.
+    pub robot_diameter: f64,
+    /// What the MPC tracks (default: regulate to the goal).
+    #[serde(default)]
+    pub reference: ReferenceConfig,
+    /// The controller.
+    pub mpc: MpcConfig,
+    /// The estimator.
+    pub estimator: EstimatorConfig,
+    /// Actuator and sensor noise.
+    pub noise: NoiseConfig,
+    /// Round obstacles the MPC keeps clear of (default none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// Which kind of reference the MPC tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReferenceKind {
+    /// Regulate to the fixed goal state and goal control.
+    #[default]
+    Goal,
+    /// Move along a straight line from `from` to the goal position at `speed`, then hold the
+    /// goal.
+    Line,
+}
+
+/// The `[reference]` table: what the MPC tracks at each time.
+///
+/// With `kind = "line"`, the reference position starts at `from` at time 0 and moves toward
+/// the goal position at `speed` (m/s), heading along the line, with control reference
+/// `[speed, 0]`; once it reaches the goal position it holds `goal` and `goal_control`.
+/// The tracking preset's `x_ref(t) = 0.5 t, y_ref = 1` until `x_ref = 12` is
+/// `from = [0, 1]`, `speed = 0.5`, `goal = [12, 1, 0]`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceConfig {
+    /// `goal` (default) or `line`.
+    #[serde(default)]
+    pub kind: ReferenceKind,
+    /// Line start `[px, py]` at time 0, m (line only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<[f64; 2]>,
+    /// Speed along the line, m/s (line only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
+}
+
+/// The `[mpc]` table: the controller's horizon, weights and bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MpcConfig {
+    /// Prediction horizon `N` (number of controls), at least 1.
+    pub horizon: usize,
+    /// Diagonal of the state weight `Q` (each `>= 0`).
+    pub state_weight: [f64; 3],
+    /// Diagonal of the control weight `R` (each `> 0`).
+    pub control_weight: [f64; 2],
+    /// Diagonal of the terminal weight on `X_N` (each `>= 0`; default zeros, as the seed).
+    #[serde(default)]
+    pub terminal_weight: [f64; 3],
+    /// State lower bounds (`-inf` for none).
+    pub state_lower: [f64; 3],
+    /// State upper bounds (`inf` for none).
+    pub state_upper: [f64; 3],
+    /// Control lower bounds `[v, omega]`.
+    pub control_lower: [f64; 2],
+    /// Control upper bounds `[v, omega]`.
+    pub control_upper: [f64; 2],
+}
+
+impl MpcConfig {
+    /// The state bounds.
+    pub fn state_bounds(&self) -> Bounds<3> {
+        Bounds::new(self.state_lower, self.state_upper)
+    }
+
+    /// The control bounds.
+    pub fn control_bounds(&self) -> Bounds<2> {
+        Bounds::new(self.control_lower, self.control_upper)
+    }
+}
+
+/// Which estimator closes the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// Moving-horizon estimation (the seed's).
+    #[default]
+    Mhe,
+    /// An extended Kalman filter baseline.
+    Ekf,
+}
+
+/// How the MHE weights follow from the noise standard deviations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Weighting {
+    /// The seed's `V = inv(sqrt(cov))`: weight `1 / std`.
+    #[default]
+    InverseStd,
+    /// The statistically proper `V = inv(cov)`: weight `1 / std^2`.
+    InverseCovariance,
+}
+
+impl Weighting {
+    /// The weight of a residual with standard deviation `std`.
+    pub fn weight(self, std: f64) -> f64 {
+        match self {
+            Weighting::InverseStd => 1.0 / std,
+            Weighting::InverseCovariance => 1.0 / (std * std),
+        }
+    }
+}
+
+/// How the estimator starts before its window is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Startup {
+    /// The seed's: the ground truth is known (noise-free measurements, the estimate is the
+    /// propagated state) until the window holds `horizon + 1` measurements.
+    #[default]
+    Seed,
+    /// Honest: a growing window from the first measurement, with a prior on the initial
+    /// state of standard deviation `prior_std`.
+    Growing,
+}
+
+/// The `[estimator]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// `mhe` (default) or `ekf`.
+    #[serde(default)]
+    pub kind: EstimatorKind,
+    /// MHE window `N_MHE` (controls in the window; it holds `horizon + 1` measurements), at
+    /// least 1.
+    pub horizon: usize,
+    /// How the noise std become weights (default `inverse_std`, the seed's).
+    #[serde(default)]
+    pub weighting: Weighting,
+    /// Start-up before the window is full (default `seed`).
+    #[serde(default)]
+    pub startup: Startup,
+    /// Standard deviation of the initial-state prior `[px, py, theta]`, for the growing
+    /// start-up and the arrival cost (each `> 0`).
+    pub prior_std: [f64; 3],
+    /// State lower bounds.
+    pub state_lower: [f64; 3],
+    /// State upper bounds.
+    pub state_upper: [f64; 3],
+    /// Control lower bounds `[v, omega]`.
+    pub control_lower: [f64; 2],
+    /// Control upper bounds `[v, omega]`.
+    pub control_upper: [f64; 2],
+}
+
+impl EstimatorConfig {
+    /// The state bounds.
+    pub fn state_bounds(&self) -> Bounds<3> {
+        Bounds::new(self.state_lower, self.state_upper)
+    }
+
+    /// The control bounds.
+    pub fn control_bounds(&self) -> Bounds<2> {
+        Bounds::new(self.control_lower, self.control_upper)
+    }
+}
+
+/// The `[noise]` table: zero-mean Gaussian noise standard deviations (each `> 0`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseConfig {
+    /// Actuator noise `[v (m/s), omega (rad/s)]`, added to the commanded control.
+    pub actuator_std: [f64; 2],
+    /// Sensor noise `[range (m), bearing (rad)]`, added to the measurement.
+    pub sensor_std: [f64; 2],
+}
+
+/// One `[[obstacles]]` entry: a round obstacle in the plane.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    /// Centre x, m.
+    pub x: f64,
+    /// Centre y, m.
+    pub y: f64,
+    /// Diameter, m (`> 0`).
+    pub diameter: f64,
+}
+
+impl Obstacle {
+    /// The centre-to-centre distance a robot of `robot_diameter` must keep:
+    /// `(robot_diameter + diameter) / 2`.
+    pub fn clearance(&self, robot_diameter: f64) -> f64 {
+        (robot_diameter + self.diameter) / 2.0
+    }
+}
+
+impl Scenario {
+    /// Parses a scenario from TOML text and validates it.
+    pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
+        let scenario: Scenario = toml::from_str(text)?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Reads, parses and validates the scenario file at `path`; errors name the file.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Scenario::from_toml_str(&text).map_err(|error| ScenarioError::InFile {
+            path: path.to_path_buf(),
+            error: Box::new(error),
+        })
+    }
+
+    /// The built-in scenario `name` (one of [`builtin_names`]).
+    pub fn builtin(name: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml_str(builtin_toml(name)?)
+    }
+
+    /// The scenario as TOML (without comments) that [`Scenario::from_toml_str`] reads back
+    /// to an equal scenario, every number bit for bit.
+    pub fn to_toml_string(&self) -> Result<String, ScenarioError> {
+        Ok(toml::to_string(self)?)
+    }
+
+    /// Checks every rule a scenario must satisfy before it runs; the error names the first
+    /// offending field by its TOML path.
+    ///
+    /// The rules: `dt`, `duration`, `goal_tolerance`, `robot_diameter`, control weights,
+    /// noise and prior standard deviations and obstacle diameters are positive; state and
+    /// terminal weights are not negative, and some state or terminal weight is positive;
+    /// horizons are between 1 and [`MAX_HORIZON`]; `duration / dt` gives between 1 and
+    /// [`MAX_STEPS`] steps; no number is NaN and only bounds may be infinite; every lower
+    /// bound is below its upper bound; the start and the goal lie within the MPC and the
+    /// estimator state bounds (the heading wrapped to (-pi, pi] for the estimator), and the
+    /// goal control within the MPC control bounds; a line reference has a `from` inside the
+    /// MPC bounds and distinct from the goal, and a `speed` the MPC can command; neither the
+    /// start nor the goal overlaps an obstacle.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        validate::validate(self)
+    }
+
+    /// The most steps a run takes: `duration / dt`, rounded to the nearest integer.
+    pub fn steps_limit(&self) -> usize {
+        let steps = (self.duration / self.dt).round();
+        if steps.is_finite() && steps > 0.0 {
+            // Saturating conversion; validation keeps it at most MAX_STEPS.
+            steps as usize
+        } else {
+            0
+        }
+    }
+
+    /// The state and control reference `(x_ref, u_ref)` at absolute time `t` (seconds from
+    /// the start of the run).
+    ///
+    /// For `kind = "goal"` this is `(goal, goal_control)` at every time. For `kind = "line"`
+    /// the reference moves from `from` toward the goal position at `speed` with heading
+    /// along the line and `u_ref = [speed, 0]`, and holds `(goal, goal_control)` from the
+    /// time it reaches the goal position on (before time 0 it waits at `from`).
+    pub fn reference_at(&self, t: f64) -> ([f64; 3], [f64; 2]) {
+        let hold = (self.goal, self.goal_control);
+        let (ReferenceKind::Line, Some(from), Some(speed)) = (
+            self.reference.kind,
+            self.reference.from,
+            self.reference.speed,
+        ) else {
+            return hold;
+        };
+        let (dx, dy) = (self.goal[0] - from[0], self.goal[1] - from[1]);
+        let length = dx.hypot(dy);
+        let travelled = (speed * t).max(0.0);
+        if travelled >= length {
+            return hold;
+        }
+        let (ux, uy) = (dx / length, dy / length);
+        let state = [
+            from[0] + travelled * ux,
+            from[1] + travelled * uy,
+            dy.atan2(dx),
+        ];
+        (state, [speed, 0.0])
+    }
+
+    /// The diagonal of the MHE measurement weight `V` for `[range, bearing]`, from
+    /// `noise.sensor_std` by the estimator's [`Weighting`].
+    pub fn measurement_weight(&self) -> [f64; 2] {
+        self.noise
+            .sensor_std
+            .map(|s| self.estimator.weighting.weight(s))
+    }
+
+    /// The diagonal of the MHE control weight `W` for `[v, omega]`, from
+    /// `noise.actuator_std` by the estimator's [`Weighting`].
+    pub fn control_noise_weight(&self) -> [f64; 2] {
+        self.noise
+            .actuator_std
+            .map(|s| self.estimator.weighting.weight(s))
+    }
+
+    /// The diagonal of the initial-state prior weight `P` (growing start-up, arrival cost),
+    /// from `estimator.prior_std` by the estimator's [`Weighting`].
+    pub fn prior_weight(&self) -> [f64; 3] {
+        self.estimator
+            .prior_std
+            .map(|s| self.estimator.weighting.weight(s))
+    }
+
+    /// The obstacles as MPC path constraints, each with clearance
+    /// `(robot_diameter + diameter) / 2`.
+    pub fn obstacle_constraints(&self) -> Vec<CircleObstacle> {
+        self.obstacles
+            .iter()
+            .map(|o| CircleObstacle {
+                x: o.x,
+                y: o.y,
+                clearance: o.clearance(self.robot_diameter),
+            })
+            .collect()
+    }
+
+    /// Seeded Gaussian noise with this scenario's standard deviations.
+    pub fn noise_source(&self, seed: u64) -> Result<NoiseSource, NoiseError> {
+        NoiseSource::gaussian(self.noise.actuator_std, self.noise.sensor_std, seed)
+    }
+}
+
+#[cfg(test)]
+mod tests;

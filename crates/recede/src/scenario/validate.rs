@@ -1,0 +1,420 @@
+//! The rules a scenario must satisfy before it runs (see `Scenario::validate`).
+
+use super::{ReferenceKind, Scenario, ScenarioError};
+use crate::model::wrap_angle;
+
+/// The longest MPC horizon or MHE window a scenario may ask for.
+pub const MAX_HORIZON: usize = 10_000;
+
+/// The most steps a scenario may run (`duration / dt`).
+pub const MAX_STEPS: usize = 1_000_000;
+
+/// The longest scenario name.
+const MAX_NAME_LEN: usize = 64;
+
+type Check = Result<(), ScenarioError>;
+
+fn fail(field: impl Into<String>, reason: impl Into<String>) -> Check {
+    Err(ScenarioError::invalid(field, reason))
+}
+
+/// `field[i]`.
+fn at(field: &str, i: usize) -> String {
+    format!("{field}[{i}]")
+}
+
+/// A finite number (not NaN, not infinite).
+fn finite(field: &str, v: f64) -> Check {
+    if v.is_nan() {
+        fail(field, "must be a number, got nan")
+    } else if v.is_infinite() {
+        fail(field, format!("must be finite, got {v}"))
+    } else {
+        Ok(())
+    }
+}
+
+fn finite_all(field: &str, v: &[f64]) -> Check {
+    v.iter()
+        .enumerate()
+        .try_for_each(|(i, &x)| finite(&at(field, i), x))
+}
+
+fn positive(field: &str, v: f64) -> Check {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        fail(field, format!("must be positive, got {v}"))
+    }
+}
+
+fn positive_all(field: &str, v: &[f64]) -> Check {
+    v.iter()
+        .enumerate()
+        .try_for_each(|(i, &x)| positive(&at(field, i), x))
+}
+
+fn non_negative_all(field: &str, v: &[f64]) -> Check {
+    v.iter().enumerate().try_for_each(|(i, &x)| {
+        let f = at(field, i);
+        finite(&f, x)?;
+        if x >= 0.0 {
+            Ok(())
+        } else {
+            fail(f, format!("must not be negative, got {x}"))
+        }
+    })
+}
+
+fn horizon(field: &str, n: usize) -> Check {
+    if n == 0 {
+        fail(field, "must be at least 1, got 0")
+    } else if n > MAX_HORIZON {
+        fail(field, format!("must be at most {MAX_HORIZON}, got {n}"))
+    } else {
+        Ok(())
+    }
+}
+
+/// Box bounds: no NaN, `lower < upper` component-wise (so neither is infinite the wrong way).
+fn bounds(lower_field: &str, upper_field: &str, lower: &[f64], upper: &[f64]) -> Check {
+    for (i, (&lo, &up)) in lower.iter().zip(upper).enumerate() {
+        let (lf, uf) = (at(lower_field, i), at(upper_field, i));
+        if lo.is_nan() {
+            return fail(lf, "must be a number (a bound may be -inf or inf), got nan");
+        }
+        if up.is_nan() {
+            return fail(uf, "must be a number (a bound may be -inf or inf), got nan");
+        }
+        if lo == f64::INFINITY {
+            return fail(lf, "a lower bound cannot be inf (use -inf for none)");
+        }
+        if up == f64::NEG_INFINITY {
+            return fail(uf, "an upper bound cannot be -inf (use inf for none)");
+        }
+        if lo >= up {
+            return fail(lf, format!("must be below {uf} = {up}, got {lo}"));
+        }
+    }
+    Ok(())
+}
+
+/// `value` (the TOML field `field`, shown as `shown`) within `[lower, upper]`, the bounds
+/// given by the fields `lower_field` and `upper_field`.
+fn inside(
+    field: &str,
+    value: f64,
+    shown: &str,
+    (lower, upper): (f64, f64),
+    (lower_field, upper_field): (&str, &str),
+) -> Check {
+    if value >= lower && value <= upper {
+        Ok(())
+    } else {
+        fail(
+            field,
+            format!("{shown} is outside [{lower}, {upper}] ({lower_field} .. {upper_field})"),
+        )
+    }
+}
+
+fn name(scenario: &Scenario) -> Check {
+    let n = &scenario.name;
+    let ok_chars = n
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if n.is_empty() || n.len() > MAX_NAME_LEN || !ok_chars || n.starts_with('.') {
+        return fail(
+            "name",
+            format!(
+                "must be 1 to {MAX_NAME_LEN} letters, digits, '-', '_' or '.', not starting \
+                 with '.', got {n:?}"
+            ),
+        );
+    }
+    Ok(())
+}
+
+fn timing(s: &Scenario) -> Check {
+    positive("dt", s.dt)?;
+    positive("duration", s.duration)?;
+    let steps = (s.duration / s.dt).round();
+    if steps < 1.0 {
+        return fail(
+            "duration",
+            format!(
+                "must be at least one sample time dt = {}, got {}",
+                s.dt, s.duration
+            ),
+        );
+    }
+    if steps > MAX_STEPS as f64 {
+        return fail(
+            "duration",
+            format!(
+                "gives {steps} steps of dt = {}, more than the limit of {MAX_STEPS}",
+                s.dt
+            ),
+        );
+    }
+    Ok(())
+}
+
+fn top_level(s: &Scenario) -> Check {
+    finite_all("start", &s.start)?;
+    finite_all("goal", &s.goal)?;
+    finite_all("goal_control", &s.goal_control)?;
+    positive("goal_tolerance", s.goal_tolerance)?;
+    positive("robot_diameter", s.robot_diameter)
+}
+
+fn mpc(s: &Scenario) -> Check {
+    let m = &s.mpc;
+    horizon("mpc.horizon", m.horizon)?;
+    non_negative_all("mpc.state_weight", &m.state_weight)?;
+    positive_all("mpc.control_weight", &m.control_weight)?;
+    non_negative_all("mpc.terminal_weight", &m.terminal_weight)?;
+    if m.state_weight
+        .iter()
+        .chain(&m.terminal_weight)
+        .all(|&w| w == 0.0)
+    {
+        return fail(
+            "mpc.state_weight",
+            "some state weight (mpc.state_weight or mpc.terminal_weight) must be positive, \
+             or the controller ignores the goal",
+        );
+    }
+    bounds(
+        "mpc.state_lower",
+        "mpc.state_upper",
+        &m.state_lower,
+        &m.state_upper,
+    )?;
+    bounds(
+        "mpc.control_lower",
+        "mpc.control_upper",
+        &m.control_lower,
+        &m.control_upper,
+    )
+}
+
+fn estimator(s: &Scenario) -> Check {
+    let e = &s.estimator;
+    horizon("estimator.horizon", e.horizon)?;
+    positive_all("estimator.prior_std", &e.prior_std)?;
+    bounds(
+        "estimator.state_lower",
+        "estimator.state_upper",
+        &e.state_lower,
+        &e.state_upper,
+    )?;
+    bounds(
+        "estimator.control_lower",
+        "estimator.control_upper",
+        &e.control_lower,
+        &e.control_upper,
+    )
+}
+
+/// The weight `1/std` or `1/std^2` of each std must be a finite number.
+fn weights_finite(field: &str, stds: &[f64], weights: &[f64], rule: &str) -> Check {
+    for (i, (&std, &w)) in stds.iter().zip(weights).enumerate() {
+        if !w.is_finite() {
+            return fail(
+                at(field, i),
+                format!("is too small: its weight {rule} = {w} overflows, got {std}"),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn noise(s: &Scenario) -> Check {
+    positive_all("noise.actuator_std", &s.noise.actuator_std)?;
+    positive_all("noise.sensor_std", &s.noise.sensor_std)?;
+    let rule = match s.estimator.weighting {
+        super::Weighting::InverseStd => "1/std",
+        super::Weighting::InverseCovariance => "1/std^2",
+    };
+    weights_finite(
+        "noise.actuator_std",
+        &s.noise.actuator_std,
+        &s.control_noise_weight(),
+        rule,
+    )?;
+    weights_finite(
+        "noise.sensor_std",
+        &s.noise.sensor_std,
+        &s.measurement_weight(),
+        rule,
+    )?;
+    weights_finite(
+        "estimator.prior_std",
+        &s.estimator.prior_std,
+        &s.prior_weight(),
+        rule,
+    )
+}
+
+fn reference(s: &Scenario) -> Check {
+    let r = &s.reference;
+    match r.kind {
+        ReferenceKind::Goal => {
+            if r.from.is_some() {
+                return fail(
+                    "reference.from",
+                    "only allowed with reference.kind = \"line\"",
+                );
+            }
+            if r.speed.is_some() {
+                return fail(
+                    "reference.speed",
+                    "only allowed with reference.kind = \"line\"",
+                );
+            }
+            Ok(())
+        }
+        ReferenceKind::Line => {
+            let Some(from) = r.from else {
+                return fail(
+                    "reference.from",
+                    "missing: reference.kind = \"line\" needs the line's start [px, py]",
+                );
+            };
+            let Some(speed) = r.speed else {
+                return fail(
+                    "reference.speed",
+                    "missing: reference.kind = \"line\" needs the speed along the line",
+                );
+            };
+            finite_all("reference.from", &from)?;
+            positive("reference.speed", speed)?;
+            if from[0] == s.goal[0] && from[1] == s.goal[1] {
+                return fail(
+                    "reference.from",
+                    format!(
+                        "must differ from the goal position [{}, {}]: the line ends at the goal",
+                        s.goal[0], s.goal[1]
+                    ),
+                );
+            }
+            inside_all(
+                "reference.from",
+                &from,
+                "mpc.state",
+                (&s.mpc.state_lower[..2], &s.mpc.state_upper[..2]),
+                None,
+            )?;
+            inside(
+                "reference.speed",
+                speed,
+                &speed.to_string(),
+                (s.mpc.control_lower[0], s.mpc.control_upper[0]),
+                ("mpc.control_lower[0]", "mpc.control_upper[0]"),
+            )
+        }
+    }
+}
+
+/// Every component of `values` (the TOML field `field`) within the bounds `lower`, `upper`
+/// given by the fields `{bounds}_lower` and `{bounds}_upper`; the component `wrapped` (an
+/// angle) is compared after wrapping to (-pi, pi].
+fn inside_all(
+    field: &str,
+    values: &[f64],
+    bounds: &str,
+    (lower, upper): (&[f64], &[f64]),
+    wrapped: Option<usize>,
+) -> Check {
+    let (lower_field, upper_field) = (format!("{bounds}_lower"), format!("{bounds}_upper"));
+    for (i, ((&x, &lo), &up)) in values.iter().zip(lower).zip(upper).enumerate() {
+        let (value, shown) = if wrapped == Some(i) {
+            let w = wrap_angle(x);
+            if w == x {
+                (w, format!("{w}"))
+            } else {
+                (w, format!("{x} (wrapped: {w})"))
+            }
+        } else {
+            (x, x.to_string())
+        };
+        inside(
+            &at(field, i),
+            value,
+            &shown,
+            (lo, up),
+            (&at(&lower_field, i), &at(&upper_field, i)),
+        )?;
+    }
+    Ok(())
+}
+
+/// The start and the goal within the MPC and estimator bounds, the goal control within the
+/// MPC control bounds.
+fn placement(s: &Scenario) -> Check {
+    let (m, e) = (&s.mpc, &s.estimator);
+    for (field, x) in [("start", &s.start), ("goal", &s.goal)] {
+        inside_all(
+            field,
+            x,
+            "mpc.state",
+            (&m.state_lower, &m.state_upper),
+            None,
+        )?;
+        // The estimator sees the heading wrapped to (-pi, pi].
+        inside_all(
+            field,
+            x,
+            "estimator.state",
+            (&e.state_lower, &e.state_upper),
+            Some(2),
+        )?;
+    }
+    inside_all(
+        "goal_control",
+        &s.goal_control,
+        "mpc.control",
+        (&m.control_lower, &m.control_upper),
+        None,
+    )
+}
+
+fn obstacles(s: &Scenario) -> Check {
+    for (k, o) in s.obstacles.iter().enumerate() {
+        let base = format!("obstacles[{k}]");
+        finite(&format!("{base}.x"), o.x)?;
+        finite(&format!("{base}.y"), o.y)?;
+        positive(&format!("{base}.diameter"), o.diameter)?;
+        let clearance = o.clearance(s.robot_diameter);
+        for (field, p) in [("start", &s.start), ("goal", &s.goal)] {
+            let distance = (p[0] - o.x).hypot(p[1] - o.y);
+            if distance < clearance {
+                return fail(
+                    field,
+                    format!(
+                        "the robot at ({}, {}) overlaps {base} at ({}, {}): the centres are \
+                         {distance} apart, less than the clearance (robot_diameter + \
+                         diameter) / 2 = {clearance}",
+                        p[0], p[1], o.x, o.y
+                    ),
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// All rules, in the order of the file: the first broken one is reported.
+pub(super) fn validate(s: &Scenario) -> Check {
+    name(s)?;
+    timing(s)?;
+    top_level(s)?;
+    mpc(s)?;
+    estimator(s)?;
+    noise(s)?;
+    reference(s)?;
+    placement(s)?;
+    obstacles(s)
+}

@@ -1,0 +1,287 @@
+//! Exact derivatives of a stage by forward-mode automatic differentiation.
+//!
+//! First derivatives use vector dual numbers (one pass for the state directions, one for
+//! the control directions); second derivatives use vector hyper-dual numbers over the
+//! (x, x), (x, u) and (u, u) direction pairs, so no pass needs the combined dimension
+//! `NX + NU` as a type.
+
+use crate::model::{lift, Scalar};
+use crate::ocp::{Ocp, MAX_PATH_CONSTRAINTS};
+use nalgebra::{Const, SMatrix, SVector, U1};
+use num_dual::{DualSVec64, HyperDualSVec64};
+
+/// A scalar function of one stage's `(x, u)`, evaluated with any number type.
+pub(crate) trait StageFunction<const NX: usize, const NU: usize> {
+    fn eval<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> S;
+}
+
+/// Hessian blocks of a [`StageFunction`].
+pub(crate) struct SecondOrder<const NX: usize, const NU: usize> {
+    pub hxx: SMatrix<f64, NX, NX>,
+    pub hux: SMatrix<f64, NU, NX>,
+    pub huu: SMatrix<f64, NU, NU>,
+}
+
+#[inline]
+fn constant<S: Scalar, const N: usize>(v: &[f64; N]) -> [S; N] {
+    std::array::from_fn(|i| lift(v[i]))
+}
+
+/// Hessian of `f` at `(x, u)` in three hyper-dual passes.
+pub(crate) fn second_order<F: StageFunction<NX, NU>, const NX: usize, const NU: usize>(
+    f: &F,
+    x: &[f64; NX],
+    u: &[f64; NU],
+) -> SecondOrder<NX, NU> {
+    type Hd<const M: usize, const N: usize> = HyperDualSVec64<M, N>;
+    // (x, x): gradient in x and the state block.
+    let xd: [Hd<NX, NX>; NX] = std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
+    let rxx = f.eval(&xd, &constant(u));
+    // (u, u): gradient in u and the control block.
+    let ud: [Hd<NU, NU>; NU] = std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
+    let ruu = f.eval(&constant(x), &ud);
+    // (x, u): the mixed block.
+    let xm: [Hd<NX, NU>; NX] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(x[i]).derivative1(i));
+    let um: [Hd<NX, NU>; NU] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(u[i]).derivative2(i));
+    let rxu = f.eval(&xm, &um);
+    let hxu: SMatrix<f64, NX, NU> = rxu.eps1eps2.unwrap_generic(Const::<NX>, Const::<NU>);
+    SecondOrder {
+        hxx: rxx.eps1eps2.unwrap_generic(Const::<NX>, Const::<NX>),
+        hux: hxu.transpose(),
+        huu: ruu.eps1eps2.unwrap_generic(Const::<NU>, Const::<NU>),
+    }
+}
+
+/// Value, gradient and Hessian of a function of `x` alone (the terminal stage).
+pub(crate) fn second_order_x<F: StageFunction<NX, 0>, const NX: usize>(
+    f: &F,
+    x: &[f64; NX],
+) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+    let xd: [HyperDualSVec64<NX, NX>; NX] =
+        std::array::from_fn(|i| HyperDualSVec64::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
+    let r = f.eval(&xd, &[]);
+    (
+        r.re,
+        r.eps1.unwrap_generic(Const::<NX>, U1),
+        r.eps1eps2.unwrap_generic(Const::<NX>, Const::<NX>),
+    )
+}
+
+/// Dynamics, cost and their derivatives at one stage (no path constraints).
+pub(crate) struct StageDerivatives<const NX: usize, const NU: usize> {
+    pub f: SVector<f64, NX>,
+    pub a: SMatrix<f64, NX, NX>,
+    pub b: SMatrix<f64, NX, NU>,
+    pub cost: f64,
+    pub gx: SVector<f64, NX>,
+    pub gu: SVector<f64, NU>,
+    /// Hessian of `l_k + lam' F_k` (only filled by [`stage_second_order`]).
+    pub hxx: SMatrix<f64, NX, NX>,
+    pub hux: SMatrix<f64, NU, NX>,
+    pub huu: SMatrix<f64, NU, NU>,
+}
+
+/// Dynamics and cost with first derivatives, in two dual passes.
+pub(crate) fn stage_first_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
+    p: &P,
+    k: usize,
+    x: &[f64; NX],
+    u: &[f64; NU],
+) -> StageDerivatives<NX, NU> {
+    let xd: [DualSVec64<NX>; NX] = std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+    let uc = constant(u);
+    let fx = p.dynamics(k, &xd, &uc);
+    let lx = p.stage_cost(k, &xd, &uc);
+    let ud: [DualSVec64<NU>; NU] = std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
+    let xc = constant(x);
+    let fu = p.dynamics(k, &xc, &ud);
+    let lu = p.stage_cost(k, &xc, &ud);
+    let mut out = StageDerivatives {
+        f: SVector::zeros(),
+        a: SMatrix::zeros(),
+        b: SMatrix::zeros(),
+        cost: lx.re,
+        gx: lx.eps.unwrap_generic(Const::<NX>, U1),
+        gu: lu.eps.unwrap_generic(Const::<NU>, U1),
+        hxx: SMatrix::zeros(),
+        hux: SMatrix::zeros(),
+        huu: SMatrix::zeros(),
+    };
+    for i in 0..NX {
+        out.f[i] = fx[i].re;
+        let rx: SVector<f64, NX> = fx[i].eps.unwrap_generic(Const::<NX>, U1);
+        let ru: SVector<f64, NU> = fu[i].eps.unwrap_generic(Const::<NU>, U1);
+        out.a.set_row(i, &rx.transpose());
+        out.b.set_row(i, &ru.transpose());
+    }
+    out
+}
+
+/// Dynamics and cost with first derivatives and the Hessian of `l_k + lam' F_k`, in three
+/// hyper-dual passes that evaluate dynamics and cost together.
+pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
+    p: &P,
+    k: usize,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    lam_next: &SVector<f64, NX>,
+) -> StageDerivatives<NX, NU> {
+    type Hd<const M: usize, const N: usize> = HyperDualSVec64<M, N>;
+    // (x, x)
+    let xd: [Hd<NX, NX>; NX] = std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
+    let uc = constant(u);
+    let fxx = p.dynamics(k, &xd, &uc);
+    let lxx = p.stage_cost(k, &xd, &uc);
+    // (u, u)
+    let ud: [Hd<NU, NU>; NU] = std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
+    let xc = constant(x);
+    let fuu = p.dynamics(k, &xc, &ud);
+    let luu = p.stage_cost(k, &xc, &ud);
+    // (x, u)
+    let xm: [Hd<NX, NU>; NX] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(x[i]).derivative1(i));
+    let um: [Hd<NX, NU>; NU] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(u[i]).derivative2(i));
+    let fxu = p.dynamics(k, &xm, &um);
+    let lxu = p.stage_cost(k, &xm, &um);
+
+    let mut lag_xx = lxx;
+    let mut lag_uu = luu;
+    let mut lag_xu = lxu;
+    let mut out = StageDerivatives {
+        f: SVector::zeros(),
+        a: SMatrix::zeros(),
+        b: SMatrix::zeros(),
+        cost: lxx.re,
+        gx: lxx.eps1.unwrap_generic(Const::<NX>, U1),
+        gu: luu.eps1.unwrap_generic(Const::<NU>, U1),
+        hxx: SMatrix::zeros(),
+        hux: SMatrix::zeros(),
+        huu: SMatrix::zeros(),
+    };
+    for i in 0..NX {
+        out.f[i] = fxx[i].re;
+        let rx: SVector<f64, NX> = fxx[i].eps1.unwrap_generic(Const::<NX>, U1);
+        let ru: SVector<f64, NU> = fuu[i].eps1.unwrap_generic(Const::<NU>, U1);
+        out.a.set_row(i, &rx.transpose());
+        out.b.set_row(i, &ru.transpose());
+        let l = lam_next[i];
+        if l != 0.0 {
+            lag_xx += fxx[i] * l;
+            lag_uu += fuu[i] * l;
+            lag_xu += fxu[i] * l;
+        }
+    }
+    out.hxx = lag_xx.eps1eps2.unwrap_generic(Const::<NX>, Const::<NX>);
+    out.huu = lag_uu.eps1eps2.unwrap_generic(Const::<NU>, Const::<NU>);
+    let hxu: SMatrix<f64, NX, NU> = lag_xu.eps1eps2.unwrap_generic(Const::<NX>, Const::<NU>);
+    out.hux = hxu.transpose();
+    out
+}
+
+/// The curvature `z' g_k` of the path constraints as a [`StageFunction`].
+pub(crate) struct ConstraintLagrangian<'a, P> {
+    pub problem: &'a P,
+    pub k: usize,
+    pub z: &'a [f64],
+}
+
+impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, NU> for ConstraintLagrangian<'_, P> {
+    #[inline]
+    fn eval<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> S {
+        let m = self.z.len();
+        let mut g = [lift::<S>(0.0); MAX_PATH_CONSTRAINTS];
+        self.problem.path_constraints(self.k, x, Some(u), &mut g[..m]);
+        let mut acc: S = lift(0.0);
+        for i in 0..m {
+            acc += g[i] * self.z[i];
+        }
+        acc
+    }
+}
+
+/// The stage cost `l_k` as a [`StageFunction`].
+pub(crate) struct StageCost<'a, P> {
+    pub problem: &'a P,
+    pub k: usize,
+}
+
+impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, NU> for StageCost<'_, P> {
+    #[inline]
+    fn eval<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> S {
+        self.problem.stage_cost(self.k, x, u)
+    }
+}
+
+/// The terminal cost `l_N` as a [`StageFunction`] of `x` alone.
+pub(crate) struct TerminalCost<'a, P, const NU: usize> {
+    pub problem: &'a P,
+}
+
+impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, 0> for TerminalCost<'_, P, NU> {
+    #[inline]
+    fn eval<S: Scalar>(&self, x: &[S; NX], _u: &[S; 0]) -> S {
+        self.problem.terminal_cost(x)
+    }
+}
+
+/// The terminal Lagrangian `w_l l_N + z' g_N`.
+pub(crate) struct TerminalLagrangian<'a, P, const NU: usize> {
+    pub problem: &'a P,
+    pub k: usize,
+    pub cost_weight: f64,
+    pub z: &'a [f64],
+}
+
+impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, 0> for TerminalLagrangian<'_, P, NU> {
+    #[inline]
+    fn eval<S: Scalar>(&self, x: &[S; NX], _u: &[S; 0]) -> S {
+        let mut acc: S = lift(0.0);
+        if self.cost_weight != 0.0 {
+            acc += self.problem.terminal_cost(x) * self.cost_weight;
+        }
+        let m = self.z.len();
+        if m > 0 {
+            let mut g = [lift::<S>(0.0); MAX_PATH_CONSTRAINTS];
+            self.problem.path_constraints(self.k, x, None, &mut g[..m]);
+            for i in 0..m {
+                acc += g[i] * self.z[i];
+            }
+        }
+        acc
+    }
+}
+
+/// Values and Jacobians of the path constraints at stage `k` (`u = None` at the terminal
+/// stage), written into the output slices.
+pub(crate) fn constraint_jacobians<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
+    p: &P,
+    k: usize,
+    x: &[f64; NX],
+    u: Option<&[f64; NU]>,
+    g: &mut [f64],
+    gx: &mut [SVector<f64, NX>],
+    gu: &mut [SVector<f64, NU>],
+) {
+    let m = g.len();
+    if m == 0 {
+        return;
+    }
+    let xd: [DualSVec64<NX>; NX] = std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+    let mut out = [DualSVec64::<NX>::from_re(0.0); MAX_PATH_CONSTRAINTS];
+    let uc: Option<[DualSVec64<NX>; NU]> = u.map(|u| constant(u));
+    p.path_constraints(k, &xd, uc.as_ref(), &mut out[..m]);
+    for i in 0..m {
+        g[i] = out[i].re;
+        gx[i] = out[i].eps.unwrap_generic(Const::<NX>, U1);
+    }
+    match u {
+        Some(u) => {
+            let ud: [DualSVec64<NU>; NU] = std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
+            let mut out = [DualSVec64::<NU>::from_re(0.0); MAX_PATH_CONSTRAINTS];
+            p.path_constraints(k, &constant(x), Some(&ud), &mut out[..m]);
+            for i in 0..m {
+                gu[i] = out[i].eps.unwrap_generic(Const::<NU>, U1);
+            }
+        }
+        None => gu[..m].iter_mut().for_each(|v| *v = SVector::zeros()),
+    }
+}

@@ -1,0 +1,1087 @@
+//! The interior-point iteration: evaluation, KKT residuals, barrier update, Newton step by
+//! Riccati recursion, fraction-to-the-boundary rule and merit line search.
+
+use super::derivatives::{
+    constraint_jacobians, second_order, second_order_x, stage_first_order, stage_second_order,
+    ConstraintLagrangian, StageCost, TerminalCost, TerminalLagrangian,
+};
+use super::riccati::{backward, forward, StageWork};
+use super::{HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus, SolverSettings};
+use crate::ocp::{Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
+use nalgebra::{SMatrix, SVector};
+use std::time::Instant;
+
+/// Multipliers are kept within this factor of their barrier values (IPOPT's kappa_Sigma).
+const KAPPA_SIGMA: f64 = 1e10;
+/// A barrier subproblem counts as solved when its error is below this multiple of mu.
+const KAPPA_EPSILON: f64 = 10.0;
+/// Filter margins and switching-condition constants (IPOPT's defaults).
+const GAMMA_THETA: f64 = 1e-5;
+const GAMMA_PHI: f64 = 1e-8;
+const DELTA_SWITCH: f64 = 1.0;
+const S_THETA: f64 = 1.1;
+const S_PHI: f64 = 2.3;
+/// Armijo constant of the line search.
+const ARMIJO: f64 = 1e-4;
+/// Backtracking steps before the line search gives up.
+const MAX_BACKTRACKS: usize = 40;
+/// Consecutive unproductive iterations before the solver reports that it is stuck.
+const MAX_STALLS: usize = 4;
+/// Scaling threshold of IPOPT's scaled optimality error.
+const S_MAX: f64 = 100.0;
+
+/// A sum of logarithms computed as the logarithm of running products: the barrier has
+/// hundreds of terms and `ln` dominates its cost otherwise.
+#[derive(Default)]
+struct LogSum {
+    product: Option<f64>,
+    sum: f64,
+}
+
+impl LogSum {
+    #[inline]
+    fn push(&mut self, value: f64) {
+        let p = self.product.unwrap_or(1.0) * value;
+        if p > 1e-100 && p < 1e100 {
+            self.product = Some(p);
+        } else {
+            // Flush before the product leaves the safe range (or carry a non-positive
+            // value into the sum, where it becomes NaN or -inf and rejects the point).
+            self.sum += p.ln();
+            self.product = None;
+        }
+    }
+
+    fn total(&self) -> f64 {
+        self.sum + self.product.map_or(0.0, f64::ln)
+    }
+}
+
+/// Path-constraint data for all stages, `num_path` entries per stage.
+#[derive(Debug, Clone)]
+struct PathWork<const NX: usize, const NU: usize> {
+    g: Vec<f64>,
+    gx: Vec<SVector<f64, NX>>,
+    gu: Vec<SVector<f64, NU>>,
+    ds: Vec<f64>,
+    dz: Vec<f64>,
+    s_trial: Vec<f64>,
+}
+
+/// The multiple-shooting interior-point solver for problems with `NX` states and `NU`
+/// controls, with its workspace allocated once for horizons up to a capacity.
+///
+/// `solve` starts from the current [`Iterate`]: set an initial guess with
+/// [`Solver::initialize_constant`] or [`Solver::iterate_mut`], or keep the previous solution
+/// (shifted with [`Iterate::shift`]) for a warm start.
+#[derive(Debug, Clone)]
+pub struct Solver<const NX: usize, const NU: usize> {
+    settings: SolverSettings,
+    capacity: usize,
+    num_path: usize,
+    iterate: Iterate<NX, NU>,
+    stages: Vec<StageWork<NX, NU>>,
+    path: PathWork<NX, NU>,
+    delta_last: f64,
+    /// Filter entries `(constraint violation, barrier objective)`.
+    filter: Vec<(f64, f64)>,
+}
+
+/// Residual norms and the data the barrier update needs.
+#[derive(Debug, Clone, Copy)]
+struct Residuals {
+    stationarity: f64,
+    feasibility: f64,
+    complementarity: f64,
+    scale_dual: f64,
+    scale_comp: f64,
+}
+
+impl<const NX: usize, const NU: usize> Solver<NX, NU> {
+    /// A solver for horizons up to `capacity` with `num_path` path constraints per stage.
+    pub fn new(capacity: usize, num_path: usize, settings: SolverSettings) -> Result<Self, SettingsError> {
+        settings.validate()?;
+        if num_path > MAX_PATH_CONSTRAINTS {
+            return Err(SettingsError {
+                field: "num_path",
+                reason: format!("at most {MAX_PATH_CONSTRAINTS} path constraints per stage, got {num_path}"),
+            });
+        }
+        if capacity == 0 {
+            return Err(SettingsError {
+                field: "capacity",
+                reason: "the horizon capacity must be at least 1".into(),
+            });
+        }
+        let n = capacity + 1;
+        Ok(Self {
+            settings,
+            capacity,
+            num_path,
+            iterate: Iterate::new(capacity, num_path),
+            stages: vec![StageWork::default(); n],
+            path: PathWork {
+                g: vec![0.0; n * num_path],
+                gx: vec![SVector::zeros(); n * num_path],
+                gu: vec![SVector::zeros(); n * num_path],
+                ds: vec![0.0; n * num_path],
+                dz: vec![0.0; n * num_path],
+                s_trial: vec![0.0; n * num_path],
+            },
+            delta_last: 0.0,
+            filter: Vec::with_capacity(256),
+        })
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &SolverSettings {
+        &self.settings
+    }
+
+    /// Replaces the settings (validated).
+    pub fn set_settings(&mut self, settings: SolverSettings) -> Result<(), SettingsError> {
+        settings.validate()?;
+        self.settings = settings;
+        Ok(())
+    }
+
+    /// The largest horizon this solver accepts.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// The current primal-dual point (the solution after a solve).
+    pub fn iterate(&self) -> &Iterate<NX, NU> {
+        &self.iterate
+    }
+
+    /// Mutable access to the primal-dual point, to set an initial guess or shift it.
+    pub fn iterate_mut(&mut self) -> &mut Iterate<NX, NU> {
+        &mut self.iterate
+    }
+
+    /// A cold start: every state `x` (the fixed first state where the problem has one),
+    /// every control `u`, duals forgotten.
+    pub fn initialize_constant<P: Ocp<NX, NU>>(&mut self, problem: &P, x: [f64; NX], u: [f64; NU]) {
+        let n = problem.horizon().min(self.capacity);
+        self.iterate.horizon = n;
+        for k in 0..=n {
+            self.iterate.x[k] = x.into();
+        }
+        if let Some(x0) = problem.fixed_initial_state() {
+            self.iterate.x[0] = x0.into();
+        }
+        for k in 0..n {
+            self.iterate.u[k] = u.into();
+        }
+        self.iterate.forget_duals();
+    }
+
+    /// The objective of `problem` at the current iterate.
+    pub fn objective<P: Ocp<NX, NU>>(&self, problem: &P) -> f64 {
+        let n = self.iterate.horizon;
+        let mut total = 0.0;
+        for k in 0..n {
+            total += problem.stage_cost(k, &self.iterate.state(k), &self.iterate.control(k));
+        }
+        total + problem.terminal_cost(&self.iterate.state(n))
+    }
+
+    /// Solves `problem` from the current iterate. Never panics: trouble is a status.
+    pub fn solve<P: Ocp<NX, NU>>(&mut self, problem: &P) -> SolveInfo {
+        let start = Instant::now();
+        let mut info = SolveInfo {
+            status: SolveStatus::InvalidProblem,
+            iterations: 0,
+            objective: f64::NAN,
+            kkt: KktResiduals::default(),
+            mu: 0.0,
+            regularization: 0.0,
+            solve_time: Default::default(),
+        };
+        let status = self.run(problem, &mut info, start);
+        info.status = status;
+        info.solve_time = start.elapsed();
+        info
+    }
+
+    fn run<P: Ocp<NX, NU>>(&mut self, problem: &P, info: &mut SolveInfo, start: Instant) -> SolveStatus {
+        let n = problem.horizon();
+        if n == 0 || n > self.capacity || problem.num_path_constraints() != self.num_path {
+            return SolveStatus::InvalidProblem;
+        }
+        if n != self.iterate.horizon {
+            if n > self.iterate.horizon {
+                self.iterate.resize(n);
+            } else {
+                self.iterate.horizon = n;
+            }
+        }
+        let fixed = problem.fixed_initial_state();
+        if let Err(status) = self.load_bounds(problem, n, fixed.is_some()) {
+            return status;
+        }
+        if let Some(x0) = fixed {
+            if x0.iter().any(|v| !v.is_finite()) {
+                return SolveStatus::NonFinite;
+            }
+            self.iterate.x[0] = x0.into();
+            self.iterate.lam[0] = SVector::zeros();
+        } else {
+            self.iterate.lam[0] = SVector::zeros();
+        }
+        let it = &self.iterate;
+        if it.x[..=n].iter().any(|v| v.iter().any(|e| !e.is_finite()))
+            || it.u[..n].iter().any(|v| v.iter().any(|e| !e.is_finite()))
+        {
+            return SolveStatus::NonFinite;
+        }
+
+        let warm = self.iterate.has_duals;
+        let settings = self.settings.clone();
+        let push = if warm { settings.warm_bound_push } else { settings.bound_push };
+        self.push_into_interior(n, push);
+        let mut mu = if warm { settings.warm_mu_init } else { settings.mu_init };
+        self.initialize_duals(problem, n, warm, push);
+
+        let free = fixed.is_none();
+        let mu_min = settings.tolerance / 10.0;
+        let mut filter_theta_max = f64::NAN;
+        let mut filter_theta_min = f64::NAN;
+        self.filter.clear();
+        let mut stalls = 0usize;
+        let mut last = Residuals {
+            stationarity: f64::NAN,
+            feasibility: f64::NAN,
+            complementarity: f64::NAN,
+            scale_dual: 1.0,
+            scale_comp: 1.0,
+        };
+        let mut iteration = 0usize;
+        let status = loop {
+            if !self.evaluate(problem, n, settings.hessian) {
+                break SolveStatus::NonFinite;
+            }
+            let res = self.residuals(n, free, 0.0);
+            last = res;
+            let error = (res.stationarity / res.scale_dual)
+                .max(res.feasibility)
+                .max(res.complementarity / res.scale_comp);
+            if !error.is_finite() {
+                break SolveStatus::NonFinite;
+            }
+            if error <= settings.tolerance {
+                break SolveStatus::Converged;
+            }
+            if iteration >= settings.max_iterations {
+                break SolveStatus::MaxIterations;
+            }
+            if let Some(limit) = settings.time_limit {
+                if start.elapsed() >= limit {
+                    break SolveStatus::TimeLimit;
+                }
+            }
+            // Monotone barrier update: leave a barrier subproblem once it is solved well enough.
+            loop {
+                let comp_mu = self.complementarity(n, mu);
+                let err_mu = (res.stationarity / res.scale_dual)
+                    .max(res.feasibility)
+                    .max(comp_mu / res.scale_comp);
+                if err_mu <= KAPPA_EPSILON * mu && mu > mu_min {
+                    mu = mu_min.max((0.2 * mu).min(mu.powf(1.5)));
+                    self.filter.clear();
+                } else {
+                    break;
+                }
+            }
+            let tau = 0.99_f64.max(1.0 - mu);
+
+            self.condense(n, mu, free);
+            let Some(delta) = self.factorize(n, free) else {
+                break SolveStatus::Stalled;
+            };
+            info.regularization = info.regularization.max(delta);
+            forward(&mut self.stages, n, free);
+            self.recover_dual_steps(n, mu);
+            let (alpha_primal_max, alpha_dual) = self.step_bounds(n, tau);
+
+            // Filter line search (Waechter & Biegler 2006): a trial point is acceptable when it
+            // reduces the constraint violation or the barrier objective enough and is not
+            // dominated by an earlier iterate.
+            let (phi0, theta0) = self.current_merit(n, mu);
+            if filter_theta_max.is_nan() {
+                filter_theta_max = 1e4 * theta0.max(1.0);
+                filter_theta_min = 1e-4 * theta0.max(1.0);
+            }
+            let slope = self.merit_slope(n, mu);
+            let mut alpha = alpha_primal_max;
+            let mut accepted = false;
+            let mut f_type = false;
+            let slack = 10.0 * f64::EPSILON * phi0.abs().max(1.0);
+            for _ in 0..MAX_BACKTRACKS {
+                let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
+                let in_filter = theta > filter_theta_max
+                    || self
+                        .filter
+                        .iter()
+                        .any(|&(tj, pj)| theta >= (1.0 - GAMMA_THETA) * tj && phi >= pj - GAMMA_PHI * tj);
+                if phi.is_finite() && theta.is_finite() && !in_filter {
+                    let switching = slope < 0.0 && alpha * (-slope).powf(S_PHI) > DELTA_SWITCH * theta0.powf(S_THETA);
+                    if theta0 <= filter_theta_min && switching {
+                        if phi <= phi0 + ARMIJO * alpha * slope + slack {
+                            accepted = true;
+                            f_type = true;
+                            break;
+                        }
+                    } else if theta <= (1.0 - GAMMA_THETA) * theta0 || phi <= phi0 - GAMMA_PHI * theta0 + slack {
+                        accepted = true;
+                        break;
+                    }
+                }
+                alpha *= 0.5;
+            }
+            if accepted && !f_type {
+                self.filter.push(((1.0 - GAMMA_THETA) * theta0, phi0 - GAMMA_PHI * theta0));
+            }
+            if !accepted {
+                // Keep the last (tiny) trial point only if it is finite.
+                let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
+                if !phi.is_finite() || !theta.is_finite() {
+                    alpha = 0.0;
+                }
+            }
+            let step_norm = self.step_norm(n) * alpha;
+            let scale = self.primal_norm(n).max(1.0);
+            if !accepted || step_norm <= 1e-15 * scale {
+                stalls += 1;
+            } else {
+                stalls = 0;
+            }
+            self.accept(n, alpha, alpha_dual, mu);
+            iteration += 1;
+            if stalls >= MAX_STALLS {
+                let res = self.residuals(n, free, 0.0);
+                last = res;
+                break if res.feasibility > settings.tolerance {
+                    SolveStatus::Infeasible
+                } else {
+                    SolveStatus::Stalled
+                };
+            }
+        };
+        info.iterations = iteration;
+        info.mu = mu;
+        info.kkt = KktResiduals {
+            stationarity: last.stationarity,
+            feasibility: last.feasibility,
+            complementarity: last.complementarity,
+        };
+        info.objective = self.objective(problem);
+        self.iterate.has_duals = status != SolveStatus::NonFinite;
+        self.iterate.last_mu = mu;
+        status
+    }
+
+    /// Copies the problem's bounds into the workspace and checks them.
+    fn load_bounds<P: Ocp<NX, NU>>(&mut self, problem: &P, n: usize, fixed: bool) -> Result<(), SolveStatus> {
+        for k in 0..=n {
+            let st = &mut self.stages[k];
+            if k == 0 && fixed {
+                st.lo_x = SVector::repeat(f64::NEG_INFINITY);
+                st.hi_x = SVector::repeat(f64::INFINITY);
+            } else {
+                let b = problem.state_bounds(k);
+                st.lo_x = b.lower.into();
+                st.hi_x = b.upper.into();
+            }
+            if k < n {
+                let b = problem.control_bounds(k);
+                st.lo_u = b.lower.into();
+                st.hi_u = b.upper.into();
+            } else {
+                st.lo_u = SVector::repeat(f64::NEG_INFINITY);
+                st.hi_u = SVector::repeat(f64::INFINITY);
+            }
+            let pairs = st.lo_x.iter().zip(st.hi_x.iter()).chain(st.lo_u.iter().zip(st.hi_u.iter()));
+            for (lo, hi) in pairs {
+                if lo.is_nan() || hi.is_nan() {
+                    return Err(SolveStatus::NonFinite);
+                }
+                if lo > hi || *lo == f64::INFINITY || *hi == f64::NEG_INFINITY {
+                    return Err(SolveStatus::InvalidProblem);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Moves each primal variable strictly inside its bounds (IPOPT's bound push).
+    fn push_into_interior(&mut self, n: usize, push: f64) {
+        fn project(v: &mut f64, lo: f64, hi: f64, push: f64) {
+            if lo == hi {
+                *v = lo;
+                return;
+            }
+            let width = hi - lo;
+            let pl = (push * lo.abs().max(1.0)).min(push * width);
+            let pu = (push * hi.abs().max(1.0)).min(push * width);
+            if lo.is_finite() && *v < lo + pl {
+                *v = lo + pl;
+            }
+            if hi.is_finite() && *v > hi - pu {
+                *v = hi - pu;
+            }
+        }
+        for k in 0..=n {
+            let st = &self.stages[k];
+            let (lo_x, hi_x, lo_u, hi_u) = (st.lo_x, st.hi_x, st.lo_u, st.hi_u);
+            for i in 0..NX {
+                project(&mut self.iterate.x[k][i], lo_x[i], hi_x[i], push);
+            }
+            if k < n {
+                for i in 0..NU {
+                    project(&mut self.iterate.u[k][i], lo_u[i], hi_u[i], push);
+                }
+            }
+        }
+    }
+
+    /// Bound multipliers, path slacks and multipliers for a cold or a warm start.
+    fn initialize_duals<P: Ocp<NX, NU>>(&mut self, problem: &P, n: usize, warm: bool, push: f64) {
+        let floor = self.settings.warm_multiplier_floor;
+        let init = |lo: f64, z: f64| -> f64 {
+            if !lo.is_finite() {
+                0.0
+            } else if warm {
+                z.max(floor)
+            } else {
+                1.0
+            }
+        };
+        for k in 0..=n {
+            let st = &self.stages[k];
+            for i in 0..NX {
+                self.iterate.zl_x[k][i] = init(st.lo_x[i], self.iterate.zl_x[k][i]);
+                self.iterate.zu_x[k][i] = init(st.hi_x[i], self.iterate.zu_x[k][i]);
+            }
+            if k < n {
+                for i in 0..NU {
+                    self.iterate.zl_u[k][i] = init(st.lo_u[i], self.iterate.zl_u[k][i]);
+                    self.iterate.zu_u[k][i] = init(st.hi_u[i], self.iterate.zu_u[k][i]);
+                }
+            }
+            if !warm {
+                self.iterate.lam[k] = SVector::zeros();
+            }
+        }
+        let m = self.num_path;
+        if m == 0 {
+            return;
+        }
+        let mut g = [0.0; MAX_PATH_CONSTRAINTS];
+        for k in 0..=n {
+            let x = self.iterate.state(k);
+            if k < n {
+                problem.path_constraints(k, &x, Some(&self.iterate.control(k)), &mut g[..m]);
+            } else {
+                problem.path_constraints(k, &x, None, &mut g[..m]);
+            }
+            for i in 0..m {
+                let j = k * m + i;
+                let s_needed = (-g[i]).max(push * g[i].abs().max(1.0));
+                if !warm || !self.iterate.s[j].is_finite() || self.iterate.s[j] <= 0.0 {
+                    self.iterate.s[j] = if s_needed.is_finite() { s_needed } else { 1.0 };
+                    self.iterate.z[j] = 1.0;
+                } else {
+                    self.iterate.s[j] = self.iterate.s[j].max(push.min(s_needed));
+                    self.iterate.z[j] = self.iterate.z[j].max(floor);
+                }
+            }
+        }
+    }
+
+    /// Evaluates values, first derivatives and the Newton Hessian at the current iterate.
+    /// Returns `false` when anything is not finite.
+    fn evaluate<P: Ocp<NX, NU>>(&mut self, problem: &P, n: usize, mode: HessianMode) -> bool {
+        let m = self.num_path;
+        let mut ok = true;
+        for k in 0..=n {
+            let x = self.iterate.state(k);
+            let range = k * m..(k + 1) * m;
+            let zk = &self.iterate.z[range.clone()];
+            let st = &mut self.stages[k];
+            if k < n {
+                let u = self.iterate.control(k);
+                let d = match mode {
+                    HessianMode::Exact => stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1]),
+                    HessianMode::GaussNewton => {
+                        let mut d = stage_first_order(problem, k, &x, &u);
+                        let mut h = StageHessian::default();
+                        if problem.gauss_newton_stage(k, &x, &u, &mut h) {
+                            d.hxx = h.xx;
+                            d.hux = h.ux;
+                            d.huu = h.uu;
+                        } else {
+                            let so = second_order(&StageCost { problem, k }, &x, &u);
+                            d.hxx = so.hxx;
+                            d.hux = so.hux;
+                            d.huu = so.huu;
+                        }
+                        d
+                    }
+                };
+                st.f = d.f;
+                st.a = d.a;
+                st.b = d.b;
+                st.c = d.f - self.iterate.x[k + 1];
+                st.cost = d.cost;
+                st.grad_x = d.gx;
+                st.grad_u = d.gu;
+                st.hxx = d.hxx;
+                st.hux = d.hux;
+                st.huu = d.huu;
+                if m > 0 {
+                    constraint_jacobians(
+                        problem,
+                        k,
+                        &x,
+                        Some(&u),
+                        &mut self.path.g[range.clone()],
+                        &mut self.path.gx[range.clone()],
+                        &mut self.path.gu[range.clone()],
+                    );
+                    if mode == HessianMode::Exact {
+                        let so = second_order(&ConstraintLagrangian { problem, k, z: zk }, &x, &u);
+                        st.hxx += so.hxx;
+                        st.hux += so.hux;
+                        st.huu += so.huu;
+                    }
+                }
+            } else {
+                st.f = SVector::zeros();
+                st.c = SVector::zeros();
+                let mut no_u = [SVector::<f64, NU>::zeros(); MAX_PATH_CONSTRAINTS];
+                constraint_jacobians::<P, NX, NU>(
+                    problem,
+                    k,
+                    &x,
+                    None,
+                    &mut self.path.g[range.clone()],
+                    &mut self.path.gx[range.clone()],
+                    &mut no_u[..m],
+                );
+                self.path.gu[range.clone()].iter_mut().for_each(|v| *v = SVector::zeros());
+                match mode {
+                    HessianMode::Exact => {
+                        let lag = TerminalLagrangian::<P, NU> {
+                            problem,
+                            k,
+                            cost_weight: 1.0,
+                            z: zk,
+                        };
+                        let (mut value, mut gx, h) = second_order_x(&lag, &x);
+                        for i in 0..m {
+                            gx -= self.path.gx[k * m + i] * zk[i];
+                            value -= self.path.g[k * m + i] * zk[i];
+                        }
+                        st.cost = value;
+                        st.grad_x = gx;
+                        st.hxx = h;
+                    }
+                    HessianMode::GaussNewton => {
+                        let cost = TerminalCost::<P, NU> { problem };
+                        let (value, gx, h) = second_order_x(&cost, &x);
+                        st.cost = value;
+                        st.grad_x = gx;
+                        let mut hg = SMatrix::<f64, NX, NX>::zeros();
+                        st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) { hg } else { h };
+                    }
+                }
+                st.grad_u = SVector::zeros();
+                st.hux = SMatrix::zeros();
+                st.huu = SMatrix::zeros();
+            }
+            ok &= st.cost.is_finite()
+                && st.f.iter().all(|v| v.is_finite())
+                && st.a.iter().all(|v| v.is_finite())
+                && st.b.iter().all(|v| v.is_finite())
+                && st.grad_x.iter().all(|v| v.is_finite())
+                && st.grad_u.iter().all(|v| v.is_finite())
+                && st.hxx.iter().all(|v| v.is_finite())
+                && st.hux.iter().all(|v| v.is_finite())
+                && st.huu.iter().all(|v| v.is_finite());
+        }
+        let range = 0..(n + 1) * m;
+        ok && self.path.g[range.clone()].iter().all(|v| v.is_finite())
+            && self.path.gx[range.clone()].iter().all(|v| v.iter().all(|e| e.is_finite()))
+            && self.path.gu[range].iter().all(|v| v.iter().all(|e| e.is_finite()))
+    }
+
+    /// Infinity norms of the KKT residuals for barrier parameter `mu`, with IPOPT's scaling.
+    fn residuals(&self, n: usize, free: bool, mu: f64) -> Residuals {
+        let m = self.num_path;
+        let it = &self.iterate;
+        let mut stat = 0.0_f64;
+        let mut feas = 0.0_f64;
+        let mut comp = 0.0_f64;
+        let mut mult_sum = 0.0;
+        let mut mult_count = 0usize;
+        let mut bound_sum = 0.0;
+        let mut bound_count = 0usize;
+        for k in 0..=n {
+            let st = &self.stages[k];
+            let mut rx = st.grad_x - it.zl_x[k] + it.zu_x[k] - it.lam[k];
+            let mut ru = st.grad_u;
+            if k < n {
+                rx += st.a.transpose() * it.lam[k + 1];
+                ru += st.b.transpose() * it.lam[k + 1] - it.zl_u[k] + it.zu_u[k];
+                feas = feas.max(st.c.amax());
+                mult_sum += it.lam[k + 1].lp_norm(1);
+                mult_count += NX;
+            }
+            for i in 0..m {
+                let j = k * m + i;
+                rx += self.path.gx[j] * it.z[j];
+                ru += self.path.gu[j] * it.z[j];
+                feas = feas.max((self.path.g[j] + it.s[j]).abs());
+                comp = comp.max((it.s[j] * it.z[j] - mu).abs());
+                mult_sum += it.z[j].abs();
+                mult_count += 1;
+            }
+            if k > 0 || free {
+                stat = stat.max(rx.amax());
+            }
+            if k < n {
+                stat = stat.max(ru.amax());
+            }
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    comp = comp.max(((it.x[k][i] - st.lo_x[i]) * it.zl_x[k][i] - mu).abs());
+                    bound_sum += it.zl_x[k][i];
+                    bound_count += 1;
+                }
+                if st.hi_x[i].is_finite() {
+                    comp = comp.max(((st.hi_x[i] - it.x[k][i]) * it.zu_x[k][i] - mu).abs());
+                    bound_sum += it.zu_x[k][i];
+                    bound_count += 1;
+                }
+            }
+            if k < n {
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        comp = comp.max(((it.u[k][i] - st.lo_u[i]) * it.zl_u[k][i] - mu).abs());
+                        bound_sum += it.zl_u[k][i];
+                        bound_count += 1;
+                    }
+                    if st.hi_u[i].is_finite() {
+                        comp = comp.max(((st.hi_u[i] - it.u[k][i]) * it.zu_u[k][i] - mu).abs());
+                        bound_sum += it.zu_u[k][i];
+                        bound_count += 1;
+                    }
+                }
+            }
+        }
+        let total = mult_sum + bound_sum;
+        let count = (mult_count + bound_count).max(1);
+        Residuals {
+            stationarity: stat,
+            feasibility: feas,
+            complementarity: comp,
+            scale_dual: (total / count as f64).max(S_MAX) / S_MAX,
+            scale_comp: (bound_sum / bound_count.max(1) as f64).max(S_MAX) / S_MAX,
+        }
+    }
+
+    /// The infinity norm of the perturbed complementarity `s z - mu` alone.
+    fn complementarity(&self, n: usize, mu: f64) -> f64 {
+        let it = &self.iterate;
+        let mut comp = 0.0_f64;
+        for k in 0..=n {
+            let st = &self.stages[k];
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    comp = comp.max(((it.x[k][i] - st.lo_x[i]) * it.zl_x[k][i] - mu).abs());
+                }
+                if st.hi_x[i].is_finite() {
+                    comp = comp.max(((st.hi_x[i] - it.x[k][i]) * it.zu_x[k][i] - mu).abs());
+                }
+            }
+            if k < n {
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        comp = comp.max(((it.u[k][i] - st.lo_u[i]) * it.zl_u[k][i] - mu).abs());
+                    }
+                    if st.hi_u[i].is_finite() {
+                        comp = comp.max(((st.hi_u[i] - it.u[k][i]) * it.zu_u[k][i] - mu).abs());
+                    }
+                }
+            }
+        }
+        for j in 0..(n + 1) * self.num_path {
+            comp = comp.max((it.s[j] * it.z[j] - mu).abs());
+        }
+        comp
+    }
+
+    /// Condensed Newton blocks: Hessian plus barrier terms, gradient plus barrier gradient.
+    fn condense(&mut self, n: usize, mu: f64, _free: bool) {
+        let m = self.num_path;
+        let it = &self.iterate;
+        for k in 0..=n {
+            let st = &mut self.stages[k];
+            st.qq = st.hxx;
+            st.qv = st.grad_x;
+            st.ss = st.hux;
+            st.rr = st.huu;
+            st.rv = st.grad_u;
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    let d = it.x[k][i] - st.lo_x[i];
+                    st.qq[(i, i)] += it.zl_x[k][i] / d;
+                    st.qv[i] -= mu / d;
+                }
+                if st.hi_x[i].is_finite() {
+                    let d = st.hi_x[i] - it.x[k][i];
+                    st.qq[(i, i)] += it.zu_x[k][i] / d;
+                    st.qv[i] += mu / d;
+                }
+            }
+            if k < n {
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        let d = it.u[k][i] - st.lo_u[i];
+                        st.rr[(i, i)] += it.zl_u[k][i] / d;
+                        st.rv[i] -= mu / d;
+                    }
+                    if st.hi_u[i].is_finite() {
+                        let d = st.hi_u[i] - it.u[k][i];
+                        st.rr[(i, i)] += it.zu_u[k][i] / d;
+                        st.rv[i] += mu / d;
+                    }
+                }
+            }
+            for i in 0..m {
+                let j = k * m + i;
+                let s = it.s[j];
+                let sigma = it.z[j] / s;
+                let gx = self.path.gx[j];
+                let gu = self.path.gu[j];
+                let weight = sigma * (self.path.g[j] + s) + mu / s;
+                st.qq += gx * gx.transpose() * sigma;
+                st.qv += gx * weight;
+                if k < n {
+                    st.ss += gu * gx.transpose() * sigma;
+                    st.rr += gu * gu.transpose() * sigma;
+                    st.rv += gu * weight;
+                }
+            }
+        }
+    }
+
+    /// Factorises the Newton system, regularising the Hessian until the inertia is right
+    /// (IPOPT's heuristic). Returns the regularisation used, or `None` when none works.
+    fn factorize(&mut self, n: usize, free: bool) -> Option<f64> {
+        if backward(&mut self.stages, n, 0.0, free) {
+            return Some(0.0);
+        }
+        let mut delta = if self.delta_last == 0.0 {
+            1e-4
+        } else {
+            (self.delta_last / 3.0).max(1e-20)
+        };
+        let growth = if self.delta_last == 0.0 { 100.0 } else { 8.0 };
+        while delta <= 1e40 {
+            if backward(&mut self.stages, n, delta, free) {
+                self.delta_last = delta;
+                return Some(delta);
+            }
+            delta *= growth;
+        }
+        None
+    }
+
+    /// Steps of the bound multipliers, path slacks and path multipliers from the primal step.
+    fn recover_dual_steps(&mut self, n: usize, mu: f64) {
+        let m = self.num_path;
+        let it = &self.iterate;
+        for k in 0..=n {
+            let st = &mut self.stages[k];
+            for i in 0..NX {
+                st.dzl_x[i] = if st.lo_x[i].is_finite() {
+                    let d = it.x[k][i] - st.lo_x[i];
+                    mu / d - it.zl_x[k][i] - it.zl_x[k][i] / d * st.dx[i]
+                } else {
+                    0.0
+                };
+                st.dzu_x[i] = if st.hi_x[i].is_finite() {
+                    let d = st.hi_x[i] - it.x[k][i];
+                    mu / d - it.zu_x[k][i] + it.zu_x[k][i] / d * st.dx[i]
+                } else {
+                    0.0
+                };
+            }
+            for i in 0..NU {
+                st.dzl_u[i] = if k < n && st.lo_u[i].is_finite() {
+                    let d = it.u[k][i] - st.lo_u[i];
+                    mu / d - it.zl_u[k][i] - it.zl_u[k][i] / d * st.du[i]
+                } else {
+                    0.0
+                };
+                st.dzu_u[i] = if k < n && st.hi_u[i].is_finite() {
+                    let d = st.hi_u[i] - it.u[k][i];
+                    mu / d - it.zu_u[k][i] + it.zu_u[k][i] / d * st.du[i]
+                } else {
+                    0.0
+                };
+            }
+            for i in 0..m {
+                let j = k * m + i;
+                let gdw = self.path.gx[j].dot(&st.dx) + self.path.gu[j].dot(&st.du);
+                let s = it.s[j];
+                let ds = -(self.path.g[j] + s) - gdw;
+                self.path.ds[j] = ds;
+                self.path.dz[j] = mu / s - it.z[j] - it.z[j] / s * ds;
+            }
+        }
+    }
+
+    /// The fraction-to-the-boundary step limits `(primal, dual)`.
+    fn step_bounds(&self, n: usize, tau: f64) -> (f64, f64) {
+        let m = self.num_path;
+        let it = &self.iterate;
+        let mut ap = 1.0_f64;
+        let mut ad = 1.0_f64;
+        let limit = |a: &mut f64, value: f64, step: f64| {
+            if step < 0.0 {
+                *a = a.min(-tau * value / step);
+            }
+        };
+        for k in 0..=n {
+            let st = &self.stages[k];
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    limit(&mut ap, it.x[k][i] - st.lo_x[i], st.dx[i]);
+                    limit(&mut ad, it.zl_x[k][i], st.dzl_x[i]);
+                }
+                if st.hi_x[i].is_finite() {
+                    limit(&mut ap, st.hi_x[i] - it.x[k][i], -st.dx[i]);
+                    limit(&mut ad, it.zu_x[k][i], st.dzu_x[i]);
+                }
+            }
+            if k < n {
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        limit(&mut ap, it.u[k][i] - st.lo_u[i], st.du[i]);
+                        limit(&mut ad, it.zl_u[k][i], st.dzl_u[i]);
+                    }
+                    if st.hi_u[i].is_finite() {
+                        limit(&mut ap, st.hi_u[i] - it.u[k][i], -st.du[i]);
+                        limit(&mut ad, it.zu_u[k][i], st.dzu_u[i]);
+                    }
+                }
+            }
+            for i in 0..m {
+                let j = k * m + i;
+                limit(&mut ap, it.s[j], self.path.ds[j]);
+                limit(&mut ad, it.z[j], self.path.dz[j]);
+            }
+        }
+        (ap, ad)
+    }
+
+
+    /// Barrier terms `-mu sum ln(distance to bounds)` at a primal point.
+    fn barrier(&self, n: usize, mu: f64, x: impl Fn(usize) -> SVector<f64, NX>, u: impl Fn(usize) -> SVector<f64, NU>, s: &[f64]) -> f64 {
+        let mut log = LogSum::default();
+        for k in 0..=n {
+            let st = &self.stages[k];
+            let xk = x(k);
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    log.push(xk[i] - st.lo_x[i]);
+                }
+                if st.hi_x[i].is_finite() {
+                    log.push(st.hi_x[i] - xk[i]);
+                }
+            }
+            if k < n {
+                let uk = u(k);
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        log.push(uk[i] - st.lo_u[i]);
+                    }
+                    if st.hi_u[i].is_finite() {
+                        log.push(st.hi_u[i] - uk[i]);
+                    }
+                }
+            }
+        }
+        for &sj in &s[..(n + 1) * self.num_path] {
+            log.push(sj);
+        }
+        -mu * log.total()
+    }
+
+    /// Barrier objective and l1 constraint violation at the current iterate.
+    fn current_merit(&self, n: usize, mu: f64) -> (f64, f64) {
+        let m = self.num_path;
+        let mut cost = 0.0;
+        let mut viol = 0.0;
+        for k in 0..=n {
+            let st = &self.stages[k];
+            cost += st.cost;
+            if k < n {
+                viol += st.c.lp_norm(1);
+            }
+        }
+        for j in 0..(n + 1) * m {
+            viol += (self.path.g[j] + self.iterate.s[j]).abs();
+        }
+        let it = &self.iterate;
+        (cost + self.barrier(n, mu, |k| it.x[k], |k| it.u[k], &it.s), viol)
+    }
+
+    /// Directional derivative of the barrier objective along the step.
+    fn merit_slope(&self, n: usize, mu: f64) -> f64 {
+        let m = self.num_path;
+        let it = &self.iterate;
+        let mut d = 0.0;
+        for k in 0..=n {
+            let st = &self.stages[k];
+            d += st.grad_x.dot(&st.dx);
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    d -= mu * st.dx[i] / (it.x[k][i] - st.lo_x[i]);
+                }
+                if st.hi_x[i].is_finite() {
+                    d += mu * st.dx[i] / (st.hi_x[i] - it.x[k][i]);
+                }
+            }
+            if k < n {
+                d += st.grad_u.dot(&st.du);
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        d -= mu * st.du[i] / (it.u[k][i] - st.lo_u[i]);
+                    }
+                    if st.hi_u[i].is_finite() {
+                        d += mu * st.du[i] / (st.hi_u[i] - it.u[k][i]);
+                    }
+                }
+            }
+        }
+        for j in 0..(n + 1) * m {
+            d -= mu * self.path.ds[j] / it.s[j];
+        }
+        d
+    }
+
+    /// Sets the trial point at step `alpha` and returns its barrier objective and l1
+    /// constraint violation (infinite when not finite).
+    fn trial_merit<P: Ocp<NX, NU>>(&mut self, problem: &P, n: usize, alpha: f64, mu: f64) -> (f64, f64) {
+        let m = self.num_path;
+        for k in 0..=n {
+            let st = &mut self.stages[k];
+            st.x_trial = self.iterate.x[k] + st.dx * alpha;
+            if k < n {
+                st.u_trial = self.iterate.u[k] + st.du * alpha;
+            }
+        }
+        for j in 0..(n + 1) * m {
+            self.path.s_trial[j] = self.iterate.s[j] + self.path.ds[j] * alpha;
+        }
+        let mut cost = 0.0;
+        let mut viol = 0.0;
+        let mut g = [0.0; MAX_PATH_CONSTRAINTS];
+        for k in 0..=n {
+            let x: [f64; NX] = self.stages[k].x_trial.into();
+            if k < n {
+                let u: [f64; NU] = self.stages[k].u_trial.into();
+                cost += problem.stage_cost(k, &x, &u);
+                let f = problem.dynamics(k, &x, &u);
+                let next = &self.stages[k + 1].x_trial;
+                for i in 0..NX {
+                    viol += (f[i] - next[i]).abs();
+                }
+                problem.path_constraints(k, &x, Some(&u), &mut g[..m]);
+            } else {
+                cost += problem.terminal_cost(&x);
+                problem.path_constraints(k, &x, None, &mut g[..m]);
+            }
+            for i in 0..m {
+                viol += (g[i] + self.path.s_trial[k * m + i]).abs();
+            }
+        }
+        let stages = &self.stages;
+        let barrier = self.barrier(n, mu, |k| stages[k].x_trial, |k| stages[k].u_trial, &self.path.s_trial);
+        let phi = cost + barrier;
+        if phi.is_nan() || viol.is_nan() {
+            (f64::INFINITY, f64::INFINITY)
+        } else {
+            (phi, viol)
+        }
+    }
+
+    fn step_norm(&self, n: usize) -> f64 {
+        let mut v = 0.0_f64;
+        for k in 0..=n {
+            v = v.max(self.stages[k].dx.amax());
+            if k < n {
+                v = v.max(self.stages[k].du.amax());
+            }
+        }
+        v
+    }
+
+    fn primal_norm(&self, n: usize) -> f64 {
+        let mut v = 0.0_f64;
+        for k in 0..=n {
+            v = v.max(self.iterate.x[k].amax());
+            if k < n {
+                v = v.max(self.iterate.u[k].amax());
+            }
+        }
+        v
+    }
+
+    /// Moves to the trial point (primal step `alpha`, costates likewise, bound and path
+    /// multipliers with `alpha_dual`) and keeps multipliers near their barrier values.
+    fn accept(&mut self, n: usize, alpha: f64, alpha_dual: f64, mu: f64) {
+        let m = self.num_path;
+        let it = &mut self.iterate;
+        let clamp = |z: f64, d: f64| -> f64 { z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d)) };
+        for k in 0..=n {
+            let st = &self.stages[k];
+            it.x[k] += st.dx * alpha;
+            let lam = it.lam[k];
+            it.lam[k] = lam + (st.lam_new - lam) * alpha;
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    let z = it.zl_x[k][i] + alpha_dual * st.dzl_x[i];
+                    it.zl_x[k][i] = clamp(z, it.x[k][i] - st.lo_x[i]);
+                }
+                if st.hi_x[i].is_finite() {
+                    let z = it.zu_x[k][i] + alpha_dual * st.dzu_x[i];
+                    it.zu_x[k][i] = clamp(z, st.hi_x[i] - it.x[k][i]);
+                }
+            }
+            if k < n {
+                it.u[k] += st.du * alpha;
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        let z = it.zl_u[k][i] + alpha_dual * st.dzl_u[i];
+                        it.zl_u[k][i] = clamp(z, it.u[k][i] - st.lo_u[i]);
+                    }
+                    if st.hi_u[i].is_finite() {
+                        let z = it.zu_u[k][i] + alpha_dual * st.dzu_u[i];
+                        it.zu_u[k][i] = clamp(z, st.hi_u[i] - it.u[k][i]);
+                    }
+                }
+            }
+        }
+        for j in 0..(n + 1) * m {
+            it.s[j] += alpha * self.path.ds[j];
+            let z = it.z[j] + alpha_dual * self.path.dz[j];
+            it.z[j] = clamp(z, it.s[j]);
+        }
+    }
+}

@@ -1,0 +1,108 @@
+use std::time::Duration;
+
+/// Which Hessian the Newton step uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HessianMode {
+    /// The exact Hessian of the Lagrangian (cost, dynamics and constraint curvature), from
+    /// second-order dual numbers, regularised when it is not positive definite on the null
+    /// space of the linearised dynamics.
+    #[default]
+    Exact,
+    /// Gauss-Newton: the problem's least-squares Hessian of the cost
+    /// ([`crate::ocp::Ocp::gauss_newton_stage`]), with the curvature of the dynamics and of
+    /// the path constraints dropped. Positive semidefinite by construction.
+    GaussNewton,
+}
+
+/// Solver settings. Build with [`SolverSettings::default`] and adjust fields; the solver
+/// validates them in [`crate::solver::Solver::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolverSettings {
+    /// Tolerance on the scaled KKT error (stationarity, constraint violation,
+    /// complementarity). Default `1e-8`.
+    pub tolerance: f64,
+    /// Maximum interior-point iterations per solve. Default `200`.
+    pub max_iterations: usize,
+    /// Optional wall-clock budget per solve. Default `None`.
+    pub time_limit: Option<Duration>,
+    /// Hessian choice. Default [`HessianMode::Exact`].
+    pub hessian: HessianMode,
+    /// Initial barrier parameter of a cold start. Default `0.1`.
+    pub mu_init: f64,
+    /// Initial barrier parameter of a warm start. Default `1e-3`.
+    pub warm_mu_init: f64,
+    /// Relative distance by which a cold start moves variables off their bounds
+    /// (IPOPT's `bound_push`). Default `1e-2`.
+    pub bound_push: f64,
+    /// The same for a warm start. Default `1e-5`.
+    pub warm_bound_push: f64,
+    /// Smallest bound multiplier a warm start keeps. Default `1e-5`.
+    pub warm_multiplier_floor: f64,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-8,
+            max_iterations: 200,
+            time_limit: None,
+            hessian: HessianMode::Exact,
+            mu_init: 0.1,
+            warm_mu_init: 1e-3,
+            bound_push: 1e-2,
+            warm_bound_push: 1e-5,
+            warm_multiplier_floor: 1e-5,
+        }
+    }
+}
+
+/// A setting out of its valid range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("solver setting `{field}`: {reason}")]
+pub struct SettingsError {
+    /// The offending field.
+    pub field: &'static str,
+    /// Why it is invalid.
+    pub reason: String,
+}
+
+impl SolverSettings {
+    /// Checks every field; the first invalid one is reported.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let positive = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(SettingsError {
+                    field,
+                    reason: format!("must be a positive finite number, got {v}"),
+                })
+            }
+        };
+        positive("tolerance", self.tolerance)?;
+        positive("mu_init", self.mu_init)?;
+        positive("warm_mu_init", self.warm_mu_init)?;
+        positive("bound_push", self.bound_push)?;
+        positive("warm_bound_push", self.warm_bound_push)?;
+        positive("warm_multiplier_floor", self.warm_multiplier_floor)?;
+        if self.bound_push >= 0.5 || self.warm_bound_push >= 0.5 {
+            return Err(SettingsError {
+                field: "bound_push",
+                reason: "must be below 0.5".into(),
+            });
+        }
+        if self.max_iterations == 0 {
+            return Err(SettingsError {
+                field: "max_iterations",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if self.time_limit == Some(Duration::ZERO) {
+            return Err(SettingsError {
+                field: "time_limit",
+                reason: "must be positive when given".into(),
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,80 @@
+use std::fmt;
+use std::time::Duration;
+
+/// How a solve ended. Non-convergence is a status, never a panic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SolveStatus {
+    /// The scaled KKT error is below the tolerance.
+    Converged,
+    /// The iteration limit was reached first.
+    MaxIterations,
+    /// The time budget ran out first.
+    TimeLimit,
+    /// The iterates stopped making progress while the constraints are still violated: the
+    /// problem is (locally) infeasible, e.g. a fixed first state outside the state bounds.
+    Infeasible,
+    /// The iterates stopped making progress on a feasible point (line search failure or no
+    /// positive-definite regularisation found).
+    Stalled,
+    /// A function value or derivative was NaN or infinite, or the data was not finite.
+    NonFinite,
+    /// The problem does not fit the solver: horizon above capacity, wrong number of path
+    /// constraints, or a lower bound above its upper bound.
+    InvalidProblem,
+}
+
+impl SolveStatus {
+    /// Whether the result can be used as an optimum.
+    pub fn is_converged(self) -> bool {
+        self == SolveStatus::Converged
+    }
+
+    /// A short snake-case name, as written to CSV and JSON files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SolveStatus::Converged => "converged",
+            SolveStatus::MaxIterations => "max_iterations",
+            SolveStatus::TimeLimit => "time_limit",
+            SolveStatus::Infeasible => "infeasible",
+            SolveStatus::Stalled => "stalled",
+            SolveStatus::NonFinite => "non_finite",
+            SolveStatus::InvalidProblem => "invalid_problem",
+        }
+    }
+}
+
+impl fmt::Display for SolveStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Unscaled infinity norms of the KKT conditions at the returned point.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct KktResiduals {
+    /// Gradient of the Lagrangian with respect to states and controls.
+    pub stationarity: f64,
+    /// Dynamics defects and path-constraint violation.
+    pub feasibility: f64,
+    /// Complementarity of bounds and path constraints with their multipliers.
+    pub complementarity: f64,
+}
+
+/// The outcome of one solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveInfo {
+    /// How the solve ended.
+    pub status: SolveStatus,
+    /// Interior-point iterations taken.
+    pub iterations: usize,
+    /// Objective value at the returned point.
+    pub objective: f64,
+    /// KKT residuals at the returned point.
+    pub kkt: KktResiduals,
+    /// Final barrier parameter.
+    pub mu: f64,
+    /// Largest Hessian regularisation used in this solve.
+    pub regularization: f64,
+    /// Wall-clock time of the solve.
+    pub solve_time: Duration,
+}
