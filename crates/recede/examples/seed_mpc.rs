@@ -9,7 +9,14 @@ use std::f64::consts::FRAC_PI_4;
 
 fn main() {
     let model = Discretized::new(Unicycle, 0.1, Integrator::Euler);
-    let mut ocp = TrackingOcp::new(model, 30, [3.5, 3.5, 0.0], [0.0, 0.0], [1.0, 5.0, 0.5], [0.05, 0.05]);
+    let mut ocp = TrackingOcp::new(
+        model,
+        30,
+        [3.5, 3.5, 0.0],
+        [0.0, 0.0],
+        [1.0, 5.0, 0.5],
+        [0.05, 0.05],
+    );
     ocp.state_bounds = Bounds::new([-4.0, -4.0, f64::NEG_INFINITY], [4.0, 4.0, f64::INFINITY]);
     ocp.control_bounds = Bounds::new([-0.6, -FRAC_PI_4], [0.6, FRAC_PI_4]);
     let mut solver = Solver::<3, 2>::new(30, 0, SolverSettings::default()).expect("valid settings");
@@ -25,7 +32,10 @@ fn main() {
     let info = solver.solve(&ocp);
     println!("warm: {info:?}");
     let t = std::time::Instant::now();
-    let reps: u32 = std::env::var("REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
+    let reps: u32 = std::env::var("REPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
     for _ in 0..reps {
         solver.initialize_constant(&ocp, next, [0.0; 2]);
         solver.solve(&ocp);

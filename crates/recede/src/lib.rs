@@ -11,7 +11,9 @@
 
 #![warn(missing_docs)]
 
+pub mod mhe;
 pub mod model;
+pub mod mpc;
 pub mod ocp;
 pub mod scenario;
 pub mod sim;

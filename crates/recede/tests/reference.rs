@@ -73,7 +73,8 @@ fn data_dir() -> PathBuf {
 fn load(name: &str) -> Case {
     let path = data_dir().join(format!("{name}.json"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let case: Case = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let case: Case =
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     assert_eq!(case.name, name);
     assert_eq!(case.solution.status, "Solve_Succeeded");
     case
@@ -88,8 +89,13 @@ fn settings(hessian: HessianMode) -> SolverSettings {
     }
 }
 
-fn solve_from_guess<P: Ocp<3, 2>>(ocp: &P, case: &Case, hessian: HessianMode) -> (Solver<3, 2>, SolveInfo) {
-    let mut solver = Solver::<3, 2>::new(case.horizon, ocp.num_path_constraints(), settings(hessian)).unwrap();
+fn solve_from_guess<P: Ocp<3, 2>>(
+    ocp: &P,
+    case: &Case,
+    hessian: HessianMode,
+) -> (Solver<3, 2>, SolveInfo) {
+    let mut solver =
+        Solver::<3, 2>::new(case.horizon, ocp.num_path_constraints(), settings(hessian)).unwrap();
     solver.initialize_constant(ocp, case.initial_guess.states[0], [0.0; 2]);
     for (k, x) in case.initial_guess.states.iter().enumerate() {
         solver.iterate_mut().set_state(k, *x);
@@ -102,33 +108,67 @@ fn solve_from_guess<P: Ocp<3, 2>>(ocp: &P, case: &Case, hessian: HessianMode) ->
 }
 
 fn assert_matches(case: &Case, solver: &Solver<3, 2>, info: &SolveInfo, tol: f64) {
-    assert_eq!(info.status, SolveStatus::Converged, "{}: {info:?}", case.name);
+    assert_eq!(
+        info.status,
+        SolveStatus::Converged,
+        "{}: {info:?}",
+        case.name
+    );
     let it = solver.iterate();
     let mut worst = 0.0_f64;
     for (k, (ours, theirs)) in it.states().zip(&case.solution.states).enumerate() {
         for i in 0..3 {
             let d = (ours[i] - theirs[i]).abs();
             worst = worst.max(d);
-            assert!(d <= tol, "{}: x[{k}][{i}] = {} vs IPOPT {} (diff {d:e})", case.name, ours[i], theirs[i]);
+            assert!(
+                d <= tol,
+                "{}: x[{k}][{i}] = {} vs IPOPT {} (diff {d:e})",
+                case.name,
+                ours[i],
+                theirs[i]
+            );
         }
     }
     for (k, (ours, theirs)) in it.controls().zip(&case.solution.controls).enumerate() {
         for i in 0..2 {
             let d = (ours[i] - theirs[i]).abs();
             worst = worst.max(d);
-            assert!(d <= tol, "{}: u[{k}][{i}] = {} vs IPOPT {} (diff {d:e})", case.name, ours[i], theirs[i]);
+            assert!(
+                d <= tol,
+                "{}: u[{k}][{i}] = {} vs IPOPT {} (diff {d:e})",
+                case.name,
+                ours[i],
+                theirs[i]
+            );
         }
     }
-    let obj_err = (info.objective - case.solution.objective).abs() / case.solution.objective.abs().max(1.0);
-    assert!(obj_err <= tol, "{}: objective {} vs IPOPT {} (rel {obj_err:e})", case.name, info.objective, case.solution.objective);
-    eprintln!("{}: {} iterations, max diff {worst:.1e}, objective rel diff {obj_err:.1e}", case.name, info.iterations);
+    let obj_err =
+        (info.objective - case.solution.objective).abs() / case.solution.objective.abs().max(1.0);
+    assert!(
+        obj_err <= tol,
+        "{}: objective {} vs IPOPT {} (rel {obj_err:e})",
+        case.name,
+        info.objective,
+        case.solution.objective
+    );
+    eprintln!(
+        "{}: {} iterations, max diff {worst:.1e}, objective rel diff {obj_err:.1e}",
+        case.name, info.iterations
+    );
 }
 
 fn tracking(case: &Case) -> TrackingOcp<Unicycle, 3, 2> {
     let model = Discretized::new(Unicycle, case.dt, case.integrator);
     let x_ref = case.state_ref.clone().unwrap();
     let u_ref = case.control_ref.clone().unwrap();
-    let mut ocp = TrackingOcp::new(model, case.horizon, x_ref[0], u_ref[0], case.q.unwrap(), case.r.unwrap());
+    let mut ocp = TrackingOcp::new(
+        model,
+        case.horizon,
+        x_ref[0],
+        u_ref[0],
+        case.q.unwrap(),
+        case.r.unwrap(),
+    );
     ocp.state_ref = x_ref;
     ocp.control_ref = u_ref;
     ocp.terminal_weight = case.q_terminal.unwrap_or([0.0; 3]);
@@ -209,9 +249,23 @@ reference_cases!(
 #[test]
 fn every_reference_file_is_tested() {
     let tested = [
-        "seed_mpc_origin", "seed_mpc_far", "seed_mpc_heading_pos", "seed_mpc_heading_neg", "seed_mpc_rk4",
-        "seed_mpc_n100", "seed_mpc_n300", "workshop_mpc", "obstacle_mpc", "tracking_mpc", "tracking_mpc_switch",
-        "seed_mhe_start", "seed_mhe_middle", "seed_mhe_end", "seed_mhe_arrival", "seed_mhe_mask", "seed_mhe_rk4",
+        "seed_mpc_origin",
+        "seed_mpc_far",
+        "seed_mpc_heading_pos",
+        "seed_mpc_heading_neg",
+        "seed_mpc_rk4",
+        "seed_mpc_n100",
+        "seed_mpc_n300",
+        "workshop_mpc",
+        "obstacle_mpc",
+        "tracking_mpc",
+        "tracking_mpc_switch",
+        "seed_mhe_start",
+        "seed_mhe_middle",
+        "seed_mhe_end",
+        "seed_mhe_arrival",
+        "seed_mhe_mask",
+        "seed_mhe_rk4",
     ];
     for entry in std::fs::read_dir(data_dir()).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
@@ -244,18 +298,28 @@ fn seed_mpc_heading_pos() {
     let ocp = tracking(&case);
     let (solver, info) = solve_from_guess(&ocp, &case, HessianMode::Exact);
     assert_eq!(info.status, SolveStatus::Converged);
-    assert!(info.kkt.stationarity < 1e-8 && info.kkt.feasibility < 1e-10, "{info:?}");
+    assert!(
+        info.kkt.stationarity < 1e-8 && info.kkt.feasibility < 1e-10,
+        "{info:?}"
+    );
     assert!((info.objective - 457.19375634).abs() < 1e-6, "{info:?}");
-    assert!(solver.iterate().state(5)[2] < 3.1, "turns down through zero");
+    assert!(
+        solver.iterate().state(5)[2] < 3.1,
+        "turns down through zero"
+    );
 
     // A guess in IPOPT's basin: its solution, perturbed.
     let mut solver = Solver::<3, 2>::new(case.horizon, 0, settings(HessianMode::Exact)).unwrap();
     solver.initialize_constant(&ocp, case.x0.unwrap(), [0.0; 2]);
     for (k, x) in case.solution.states.iter().enumerate().skip(1) {
-        solver.iterate_mut().set_state(k, [x[0] + 0.01, x[1] - 0.01, x[2] + 0.05]);
+        solver
+            .iterate_mut()
+            .set_state(k, [x[0] + 0.01, x[1] - 0.01, x[2] + 0.05]);
     }
     for (k, u) in case.solution.controls.iter().enumerate() {
-        solver.iterate_mut().set_control(k, [0.9 * u[0], 0.9 * u[1]]);
+        solver
+            .iterate_mut()
+            .set_control(k, [0.9 * u[0], 0.9 * u[1]]);
     }
     let info = solver.solve(&ocp);
     assert_matches(&case, &solver, &info, 1e-6);

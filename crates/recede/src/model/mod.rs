@@ -66,11 +66,11 @@ pub trait Measurement<const NX: usize, const NY: usize> {
         [false; NY]
     }
 
-    /// Whether the measurement at `x` carries information in every output.
+    /// Which outputs of a received measurement `y` carry information.
     ///
-    /// Returns a per-output flag; outputs flagged `false` are masked (for example the
-    /// bearing at zero range, which has no value). The default trusts every output.
-    fn informative(&self, _x: &[f64; NX]) -> [bool; NY] {
+    /// Outputs flagged `false` are masked by estimators (for example the bearing taken at
+    /// (almost) zero range, which has no value). The default trusts every output.
+    fn informative(&self, _y: &[f64; NY]) -> [bool; NY] {
         [true; NY]
     }
 }

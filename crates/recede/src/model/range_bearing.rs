@@ -6,17 +6,23 @@ use super::{lift, Measurement, Scalar};
 /// [`RangeBearing::min_range`] of the sensor the range is replaced by the C1 blend
 /// `(r^2 + eps^2) / (2 eps)` (equal to `r` in value and slope at `r = eps`, finite slope at
 /// the origin), the bearing is a constant without derivative, and
-/// [`Measurement::informative`] reports the bearing as carrying no information, so an
-/// estimator masks it instead of producing NaN.
+/// a measured range below [`RangeBearing::mask_range`] makes [`Measurement::informative`]
+/// report the bearing as carrying no information, so an estimator masks it instead of
+/// producing NaN or trusting a direction that noise alone decides.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RangeBearing {
-    /// Range below which the bearing is masked and the range derivative guarded, in metres.
+    /// Range below which the model's range derivative is guarded, in metres.
     pub min_range: f64,
+    /// Measured range below which the bearing is masked, in metres.
+    pub mask_range: f64,
 }
 
 impl Default for RangeBearing {
     fn default() -> Self {
-        Self { min_range: 1e-6 }
+        Self {
+            min_range: 1e-6,
+            mask_range: 1e-2,
+        }
     }
 }
 
@@ -37,8 +43,49 @@ impl Measurement<3, 2> for RangeBearing {
         [false, true]
     }
 
-    fn informative(&self, x: &[f64; 3]) -> [bool; 2] {
-        let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
-        [true, r >= self.min_range]
+    fn informative(&self, y: &[f64; 2]) -> [bool; 2] {
+        [
+            true,
+            y[0].is_finite() && y[1].is_finite() && y[0] >= self.mask_range,
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_dual::DualSVec64;
+
+    #[test]
+    fn bearing_is_defined_everywhere_and_wraps_behind_the_sensor() {
+        let s = RangeBearing::default();
+        let y = s.measure(&[-1.0, 1e-12, 0.0]);
+        assert!((y[1] - std::f64::consts::PI).abs() < 1e-9);
+        let y = s.measure(&[-1.0, -1e-12, 0.0]);
+        assert!((y[1] + std::f64::consts::PI).abs() < 1e-9);
+        let y = s.measure(&[0.0, 0.0, 0.0]);
+        assert!(y.iter().all(|v| v.is_finite()));
+        assert!(y[0].abs() < 1e-6);
+    }
+
+    #[test]
+    fn derivatives_are_finite_at_the_origin() {
+        let s = RangeBearing::default();
+        let x: [DualSVec64<3>; 3] =
+            std::array::from_fn(|i| DualSVec64::<3>::from_re(0.0).derivative(i));
+        let y = s.measure(&x);
+        for yi in y {
+            let g = yi.eps.unwrap_generic(nalgebra::Const::<3>, nalgebra::U1);
+            assert!(g.iter().all(|v| v.is_finite()));
+        }
+    }
+
+    #[test]
+    fn bearing_is_masked_at_small_measured_range() {
+        let s = RangeBearing::default();
+        assert_eq!(s.informative(&[0.0, 0.0]), [true, false]);
+        assert_eq!(s.informative(&[0.005, 1.0]), [true, false]);
+        assert_eq!(s.informative(&[0.5, 1.0]), [true, true]);
+        assert_eq!(s.informative(&[f64::NAN, 1.0]), [true, false]);
     }
 }

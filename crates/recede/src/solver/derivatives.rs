@@ -35,10 +35,12 @@ pub(crate) fn second_order<F: StageFunction<NX, NU>, const NX: usize, const NU: 
 ) -> SecondOrder<NX, NU> {
     type Hd<const M: usize, const N: usize> = HyperDualSVec64<M, N>;
     // (x, x): gradient in x and the state block.
-    let xd: [Hd<NX, NX>; NX] = std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
+    let xd: [Hd<NX, NX>; NX] =
+        std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
     let rxx = f.eval(&xd, &constant(u));
     // (u, u): gradient in u and the control block.
-    let ud: [Hd<NU, NU>; NU] = std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
+    let ud: [Hd<NU, NU>; NU] =
+        std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
     let ruu = f.eval(&constant(x), &ud);
     // (x, u): the mixed block.
     let xm: [Hd<NX, NU>; NX] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(x[i]).derivative1(i));
@@ -57,8 +59,11 @@ pub(crate) fn second_order_x<F: StageFunction<NX, 0>, const NX: usize>(
     f: &F,
     x: &[f64; NX],
 ) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
-    let xd: [HyperDualSVec64<NX, NX>; NX] =
-        std::array::from_fn(|i| HyperDualSVec64::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
+    let xd: [HyperDualSVec64<NX, NX>; NX] = std::array::from_fn(|i| {
+        HyperDualSVec64::<NX, NX>::from_re(x[i])
+            .derivative1(i)
+            .derivative2(i)
+    });
     let r = f.eval(&xd, &[]);
     (
         r.re,
@@ -88,11 +93,13 @@ pub(crate) fn stage_first_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize
     x: &[f64; NX],
     u: &[f64; NU],
 ) -> StageDerivatives<NX, NU> {
-    let xd: [DualSVec64<NX>; NX] = std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+    let xd: [DualSVec64<NX>; NX] =
+        std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
     let uc = constant(u);
     let fx = p.dynamics(k, &xd, &uc);
     let lx = p.stage_cost(k, &xd, &uc);
-    let ud: [DualSVec64<NU>; NU] = std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
+    let ud: [DualSVec64<NU>; NU] =
+        std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
     let xc = constant(x);
     let fu = p.dynamics(k, &xc, &ud);
     let lu = p.stage_cost(k, &xc, &ud);
@@ -128,12 +135,14 @@ pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usiz
 ) -> StageDerivatives<NX, NU> {
     type Hd<const M: usize, const N: usize> = HyperDualSVec64<M, N>;
     // (x, x)
-    let xd: [Hd<NX, NX>; NX] = std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
+    let xd: [Hd<NX, NX>; NX] =
+        std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
     let uc = constant(u);
     let fxx = p.dynamics(k, &xd, &uc);
     let lxx = p.stage_cost(k, &xd, &uc);
     // (u, u)
-    let ud: [Hd<NU, NU>; NU] = std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
+    let ud: [Hd<NU, NU>; NU] =
+        std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
     let xc = constant(x);
     let fuu = p.dynamics(k, &xc, &ud);
     let luu = p.stage_cost(k, &xc, &ud);
@@ -184,12 +193,15 @@ pub(crate) struct ConstraintLagrangian<'a, P> {
     pub z: &'a [f64],
 }
 
-impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, NU> for ConstraintLagrangian<'_, P> {
+impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, NU>
+    for ConstraintLagrangian<'_, P>
+{
     #[inline]
     fn eval<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> S {
         let m = self.z.len();
         let mut g = [lift::<S>(0.0); MAX_PATH_CONSTRAINTS];
-        self.problem.path_constraints(self.k, x, Some(u), &mut g[..m]);
+        self.problem
+            .path_constraints(self.k, x, Some(u), &mut g[..m]);
         let mut acc: S = lift(0.0);
         for i in 0..m {
             acc += g[i] * self.z[i];
@@ -216,7 +228,9 @@ pub(crate) struct TerminalCost<'a, P, const NU: usize> {
     pub problem: &'a P,
 }
 
-impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, 0> for TerminalCost<'_, P, NU> {
+impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, 0>
+    for TerminalCost<'_, P, NU>
+{
     #[inline]
     fn eval<S: Scalar>(&self, x: &[S; NX], _u: &[S; 0]) -> S {
         self.problem.terminal_cost(x)
@@ -231,7 +245,9 @@ pub(crate) struct TerminalLagrangian<'a, P, const NU: usize> {
     pub z: &'a [f64],
 }
 
-impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, 0> for TerminalLagrangian<'_, P, NU> {
+impl<P: Ocp<NX, NU>, const NX: usize, const NU: usize> StageFunction<NX, 0>
+    for TerminalLagrangian<'_, P, NU>
+{
     #[inline]
     fn eval<S: Scalar>(&self, x: &[S; NX], _u: &[S; 0]) -> S {
         let mut acc: S = lift(0.0);
@@ -265,7 +281,8 @@ pub(crate) fn constraint_jacobians<P: Ocp<NX, NU>, const NX: usize, const NU: us
     if m == 0 {
         return;
     }
-    let xd: [DualSVec64<NX>; NX] = std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+    let xd: [DualSVec64<NX>; NX] =
+        std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
     let mut out = [DualSVec64::<NX>::from_re(0.0); MAX_PATH_CONSTRAINTS];
     let uc: Option<[DualSVec64<NX>; NU]> = u.map(|u| constant(u));
     p.path_constraints(k, &xd, uc.as_ref(), &mut out[..m]);
@@ -275,7 +292,8 @@ pub(crate) fn constraint_jacobians<P: Ocp<NX, NU>, const NX: usize, const NU: us
     }
     match u {
         Some(u) => {
-            let ud: [DualSVec64<NU>; NU] = std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
+            let ud: [DualSVec64<NU>; NU] =
+                std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
             let mut out = [DualSVec64::<NU>::from_re(0.0); MAX_PATH_CONSTRAINTS];
             p.path_constraints(k, &constant(x), Some(&ud), &mut out[..m]);
             for i in 0..m {

@@ -6,7 +6,9 @@ use super::derivatives::{
     ConstraintLagrangian, StageCost, TerminalCost, TerminalLagrangian,
 };
 use super::riccati::{backward, forward, StageWork};
-use super::{HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus, SolverSettings};
+use super::{
+    HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus, SolverSettings,
+};
 use crate::ocp::{Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
 use nalgebra::{SMatrix, SVector};
 use std::time::Instant;
@@ -99,12 +101,18 @@ struct Residuals {
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     /// A solver for horizons up to `capacity` with `num_path` path constraints per stage.
-    pub fn new(capacity: usize, num_path: usize, settings: SolverSettings) -> Result<Self, SettingsError> {
+    pub fn new(
+        capacity: usize,
+        num_path: usize,
+        settings: SolverSettings,
+    ) -> Result<Self, SettingsError> {
         settings.validate()?;
         if num_path > MAX_PATH_CONSTRAINTS {
             return Err(SettingsError {
                 field: "num_path",
-                reason: format!("at most {MAX_PATH_CONSTRAINTS} path constraints per stage, got {num_path}"),
+                reason: format!(
+                    "at most {MAX_PATH_CONSTRAINTS} path constraints per stage, got {num_path}"
+                ),
             });
         }
         if capacity == 0 {
@@ -205,7 +213,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         info
     }
 
-    fn run<P: Ocp<NX, NU>>(&mut self, problem: &P, info: &mut SolveInfo, start: Instant) -> SolveStatus {
+    fn run<P: Ocp<NX, NU>>(
+        &mut self,
+        problem: &P,
+        info: &mut SolveInfo,
+        start: Instant,
+    ) -> SolveStatus {
         let n = problem.horizon();
         if n == 0 || n > self.capacity || problem.num_path_constraints() != self.num_path {
             return SolveStatus::InvalidProblem;
@@ -239,9 +252,17 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
 
         let warm = self.iterate.has_duals;
         let settings = self.settings.clone();
-        let push = if warm { settings.warm_bound_push } else { settings.bound_push };
+        let push = if warm {
+            settings.warm_bound_push
+        } else {
+            settings.bound_push
+        };
         self.push_into_interior(n, push);
-        let mut mu = if warm { settings.warm_mu_init } else { settings.mu_init };
+        let mut mu = if warm {
+            settings.warm_mu_init
+        } else {
+            settings.mu_init
+        };
         self.initialize_duals(problem, n, warm, push);
 
         let free = fixed.is_none();
@@ -321,19 +342,21 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             for _ in 0..MAX_BACKTRACKS {
                 let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
                 let in_filter = theta > filter_theta_max
-                    || self
-                        .filter
-                        .iter()
-                        .any(|&(tj, pj)| theta >= (1.0 - GAMMA_THETA) * tj && phi >= pj - GAMMA_PHI * tj);
+                    || self.filter.iter().any(|&(tj, pj)| {
+                        theta >= (1.0 - GAMMA_THETA) * tj && phi >= pj - GAMMA_PHI * tj
+                    });
                 if phi.is_finite() && theta.is_finite() && !in_filter {
-                    let switching = slope < 0.0 && alpha * (-slope).powf(S_PHI) > DELTA_SWITCH * theta0.powf(S_THETA);
+                    let switching = slope < 0.0
+                        && alpha * (-slope).powf(S_PHI) > DELTA_SWITCH * theta0.powf(S_THETA);
                     if theta0 <= filter_theta_min && switching {
                         if phi <= phi0 + ARMIJO * alpha * slope + slack {
                             accepted = true;
                             f_type = true;
                             break;
                         }
-                    } else if theta <= (1.0 - GAMMA_THETA) * theta0 || phi <= phi0 - GAMMA_PHI * theta0 + slack {
+                    } else if theta <= (1.0 - GAMMA_THETA) * theta0
+                        || phi <= phi0 - GAMMA_PHI * theta0 + slack
+                    {
                         accepted = true;
                         break;
                     }
@@ -341,7 +364,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 alpha *= 0.5;
             }
             if accepted && !f_type {
-                self.filter.push(((1.0 - GAMMA_THETA) * theta0, phi0 - GAMMA_PHI * theta0));
+                self.filter
+                    .push(((1.0 - GAMMA_THETA) * theta0, phi0 - GAMMA_PHI * theta0));
             }
             if !accepted {
                 // Keep the last (tiny) trial point only if it is finite.
@@ -383,7 +407,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// Copies the problem's bounds into the workspace and checks them.
-    fn load_bounds<P: Ocp<NX, NU>>(&mut self, problem: &P, n: usize, fixed: bool) -> Result<(), SolveStatus> {
+    fn load_bounds<P: Ocp<NX, NU>>(
+        &mut self,
+        problem: &P,
+        n: usize,
+        fixed: bool,
+    ) -> Result<(), SolveStatus> {
         for k in 0..=n {
             let st = &mut self.stages[k];
             if k == 0 && fixed {
@@ -402,7 +431,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.lo_u = SVector::repeat(f64::NEG_INFINITY);
                 st.hi_u = SVector::repeat(f64::INFINITY);
             }
-            let pairs = st.lo_x.iter().zip(st.hi_x.iter()).chain(st.lo_u.iter().zip(st.hi_u.iter()));
+            let pairs = st
+                .lo_x
+                .iter()
+                .zip(st.hi_x.iter())
+                .chain(st.lo_u.iter().zip(st.hi_u.iter()));
             for (lo, hi) in pairs {
                 if lo.is_nan() || hi.is_nan() {
                     return Err(SolveStatus::NonFinite);
@@ -513,7 +546,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             if k < n {
                 let u = self.iterate.control(k);
                 let d = match mode {
-                    HessianMode::Exact => stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1]),
+                    HessianMode::Exact => {
+                        stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1])
+                    }
                     HessianMode::GaussNewton => {
                         let mut d = stage_first_order(problem, k, &x, &u);
                         let mut h = StageHessian::default();
@@ -570,7 +605,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     &mut self.path.gx[range.clone()],
                     &mut no_u[..m],
                 );
-                self.path.gu[range.clone()].iter_mut().for_each(|v| *v = SVector::zeros());
+                self.path.gu[range.clone()]
+                    .iter_mut()
+                    .for_each(|v| *v = SVector::zeros());
                 match mode {
                     HessianMode::Exact => {
                         let lag = TerminalLagrangian::<P, NU> {
@@ -594,7 +631,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                         st.cost = value;
                         st.grad_x = gx;
                         let mut hg = SMatrix::<f64, NX, NX>::zeros();
-                        st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) { hg } else { h };
+                        st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) {
+                            hg
+                        } else {
+                            h
+                        };
                     }
                 }
                 st.grad_u = SVector::zeros();
@@ -613,8 +654,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         }
         let range = 0..(n + 1) * m;
         ok && self.path.g[range.clone()].iter().all(|v| v.is_finite())
-            && self.path.gx[range.clone()].iter().all(|v| v.iter().all(|e| e.is_finite()))
-            && self.path.gu[range].iter().all(|v| v.iter().all(|e| e.is_finite()))
+            && self.path.gx[range.clone()]
+                .iter()
+                .all(|v| v.iter().all(|e| e.is_finite()))
+            && self.path.gu[range]
+                .iter()
+                .all(|v| v.iter().all(|e| e.is_finite()))
     }
 
     /// Infinity norms of the KKT residuals for barrier parameter `mu`, with IPOPT's scaling.
@@ -889,9 +934,15 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         (ap, ad)
     }
 
-
     /// Barrier terms `-mu sum ln(distance to bounds)` at a primal point.
-    fn barrier(&self, n: usize, mu: f64, x: impl Fn(usize) -> SVector<f64, NX>, u: impl Fn(usize) -> SVector<f64, NU>, s: &[f64]) -> f64 {
+    fn barrier(
+        &self,
+        n: usize,
+        mu: f64,
+        x: impl Fn(usize) -> SVector<f64, NX>,
+        u: impl Fn(usize) -> SVector<f64, NU>,
+        s: &[f64],
+    ) -> f64 {
         let mut log = LogSum::default();
         for k in 0..=n {
             let st = &self.stages[k];
@@ -938,7 +989,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             viol += (self.path.g[j] + self.iterate.s[j]).abs();
         }
         let it = &self.iterate;
-        (cost + self.barrier(n, mu, |k| it.x[k], |k| it.u[k], &it.s), viol)
+        (
+            cost + self.barrier(n, mu, |k| it.x[k], |k| it.u[k], &it.s),
+            viol,
+        )
     }
 
     /// Directional derivative of the barrier objective along the step.
@@ -977,7 +1031,13 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
 
     /// Sets the trial point at step `alpha` and returns its barrier objective and l1
     /// constraint violation (infinite when not finite).
-    fn trial_merit<P: Ocp<NX, NU>>(&mut self, problem: &P, n: usize, alpha: f64, mu: f64) -> (f64, f64) {
+    fn trial_merit<P: Ocp<NX, NU>>(
+        &mut self,
+        problem: &P,
+        n: usize,
+        alpha: f64,
+        mu: f64,
+    ) -> (f64, f64) {
         let m = self.num_path;
         for k in 0..=n {
             let st = &mut self.stages[k];
@@ -1012,7 +1072,13 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
         }
         let stages = &self.stages;
-        let barrier = self.barrier(n, mu, |k| stages[k].x_trial, |k| stages[k].u_trial, &self.path.s_trial);
+        let barrier = self.barrier(
+            n,
+            mu,
+            |k| stages[k].x_trial,
+            |k| stages[k].u_trial,
+            &self.path.s_trial,
+        );
         let phi = cost + barrier;
         if phi.is_nan() || viol.is_nan() {
             (f64::INFINITY, f64::INFINITY)
@@ -1048,7 +1114,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     fn accept(&mut self, n: usize, alpha: f64, alpha_dual: f64, mu: f64) {
         let m = self.num_path;
         let it = &mut self.iterate;
-        let clamp = |z: f64, d: f64| -> f64 { z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d)) };
+        let clamp =
+            |z: f64, d: f64| -> f64 { z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d)) };
         for k in 0..=n {
             let st = &self.stages[k];
             it.x[k] += st.dx * alpha;

@@ -5,7 +5,7 @@ use nalgebra::SVector;
 ///
 /// Storage is allocated once for the solver's capacity; a problem of horizon `N` uses the
 /// first `N + 1` states and `N` controls.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Iterate<const NX: usize, const NU: usize> {
     pub(crate) horizon: usize,
     pub(crate) num_path: usize,
@@ -24,6 +24,32 @@ pub struct Iterate<const NX: usize, const NU: usize> {
     pub(crate) has_duals: bool,
     /// Barrier parameter at the end of the previous solve.
     pub(crate) last_mu: f64,
+}
+
+impl<const NX: usize, const NU: usize> Clone for Iterate<NX, NU> {
+    fn clone(&self) -> Self {
+        let mut copy = Self::new(0, 0);
+        copy.clone_from(self);
+        copy
+    }
+
+    /// Copies into the existing storage: no allocation once the capacities match, so a
+    /// controller can keep a backup plan every step for free.
+    fn clone_from(&mut self, source: &Self) {
+        self.horizon = source.horizon;
+        self.num_path = source.num_path;
+        self.x.clone_from(&source.x);
+        self.u.clone_from(&source.u);
+        self.lam.clone_from(&source.lam);
+        self.zl_x.clone_from(&source.zl_x);
+        self.zu_x.clone_from(&source.zu_x);
+        self.zl_u.clone_from(&source.zl_u);
+        self.zu_u.clone_from(&source.zu_u);
+        self.s.clone_from(&source.s);
+        self.z.clone_from(&source.z);
+        self.has_duals = source.has_duals;
+        self.last_mu = source.last_mu;
+    }
 }
 
 impl<const NX: usize, const NU: usize> Iterate<NX, NU> {
@@ -127,8 +153,19 @@ impl<const NX: usize, const NU: usize> Iterate<NX, NU> {
         }
     }
 
-    /// Changes the horizon in place (for a growing estimation window), extending by
-    /// repeating the last stage. Capacity must allow it.
+    /// Sets the horizon (at most the capacity), extending by repeating the last stage or
+    /// truncating.
+    pub(crate) fn set_horizon(&mut self, horizon: usize) {
+        let horizon = horizon.min(self.x.len() - 1);
+        if horizon > self.horizon {
+            self.resize(horizon);
+        } else {
+            self.horizon = horizon;
+        }
+    }
+
+    /// Extends the horizon in place (for a growing estimation window) by repeating the
+    /// last stage. Capacity must allow it.
     pub(crate) fn resize(&mut self, horizon: usize) {
         let old = self.horizon;
         for k in (old + 1)..=horizon {

@@ -1,0 +1,148 @@
+//! The MPC controller: a [`TrackingOcp`] and a [`Solver`] used step by step.
+//!
+//! Each [`Mpc::step`] sets the current state, warm-starts from the previous plan shifted
+//! by one sample, solves, and returns the first control. When a solve does not converge,
+//! the controller falls back to the last converged plan, shifted to the current time, and
+//! says so in the returned [`MpcStep`].
+//!
+//! ```
+//! use recede::model::{Discretized, Integrator, Unicycle};
+//! use recede::mpc::Mpc;
+//! use recede::ocp::{Bounds, TrackingOcp};
+//! use recede::solver::SolverSettings;
+//!
+//! let model = Discretized::new(Unicycle, 0.1, Integrator::Euler);
+//! let mut ocp = TrackingOcp::new(model, 20, [1.0, 1.0, 0.0], [0.0, 0.0], [1.0, 5.0, 0.5], [0.05, 0.05]);
+//! ocp.control_bounds = Bounds::new([-0.6, -0.8], [0.6, 0.8]);
+//! let mut mpc = Mpc::new(ocp, SolverSettings::default()).unwrap();
+//! let mut x = [0.0, 0.0, 0.0];
+//! for _ in 0..50 {
+//!     let out = mpc.step(x);
+//!     assert!(!out.fallback);
+//!     x = model.step(&x, &out.control);
+//! }
+//! assert!((x[0] - 1.0).abs() < 0.2 && (x[1] - 1.0).abs() < 0.2);
+//! ```
+
+use crate::model::Dynamics;
+use crate::ocp::{Ocp, TrackingOcp};
+use crate::solver::{Iterate, SettingsError, SolveInfo, Solver, SolverSettings};
+
+/// The outcome of one controller step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcStep<const NU: usize> {
+    /// The control to apply now.
+    pub control: [f64; NU],
+    /// The solve of this step.
+    pub info: SolveInfo,
+    /// Whether `control` comes from the last converged plan instead of this solve.
+    pub fallback: bool,
+}
+
+/// A receding-horizon controller over a [`TrackingOcp`].
+#[derive(Debug, Clone)]
+pub struct Mpc<M, const NX: usize, const NU: usize> {
+    problem: TrackingOcp<M, NX, NU>,
+    solver: Solver<NX, NU>,
+    /// The last converged plan, and how many steps ago it was computed.
+    last_good: Iterate<NX, NU>,
+    has_good: bool,
+    steps_since_good: usize,
+    started: bool,
+}
+
+impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Mpc<M, NX, NU> {
+    /// A controller for `problem`, with its solver workspace allocated once.
+    pub fn new(
+        problem: TrackingOcp<M, NX, NU>,
+        settings: SolverSettings,
+    ) -> Result<Self, SettingsError> {
+        let solver = Solver::new(problem.horizon(), problem.num_path_constraints(), settings)?;
+        let last_good = solver.iterate().clone();
+        Ok(Self {
+            problem,
+            solver,
+            last_good,
+            has_good: false,
+            steps_since_good: 0,
+            started: false,
+        })
+    }
+
+    /// The problem (weights, bounds, reference).
+    pub fn problem(&self) -> &TrackingOcp<M, NX, NU> {
+        &self.problem
+    }
+
+    /// Mutable access to the problem, to update the reference or weights between steps.
+    /// The horizon and the number of obstacles must not change.
+    pub fn problem_mut(&mut self) -> &mut TrackingOcp<M, NX, NU> {
+        &mut self.problem
+    }
+
+    /// The solver (settings and the current primal-dual point).
+    pub fn solver(&self) -> &Solver<NX, NU> {
+        &self.solver
+    }
+
+    /// Forgets the warm start: the next step starts cold.
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.has_good = false;
+    }
+
+    /// Plans from state `x` and returns the control to apply now.
+    pub fn step(&mut self, x: [f64; NX]) -> MpcStep<NU> {
+        self.problem.initial_state = x;
+        if self.started {
+            self.solver.iterate_mut().shift(None);
+        } else {
+            self.solver.initialize_constant(&self.problem, x, [0.0; NU]);
+            self.started = true;
+        }
+        let info = self.solver.solve(&self.problem);
+        if info.status.is_converged() {
+            self.last_good.clone_from(self.solver.iterate());
+            self.has_good = true;
+            self.steps_since_good = 0;
+            return MpcStep {
+                control: self.solver.iterate().control(0),
+                info,
+                fallback: false,
+            };
+        }
+        self.steps_since_good += 1;
+        let control = if self.has_good {
+            let n = self.problem.horizon();
+            self.last_good.control(self.steps_since_good.min(n - 1))
+        } else {
+            [0.0; NU]
+        };
+        // Restart the next solve from the fallback plan, shifted to now, without duals.
+        if self.has_good {
+            self.solver.iterate_mut().clone_from(&self.last_good);
+            for _ in 0..self.steps_since_good {
+                self.solver.iterate_mut().shift(None);
+            }
+            self.solver.iterate_mut().forget_duals();
+        } else {
+            self.started = false;
+        }
+        MpcStep {
+            control,
+            info,
+            fallback: true,
+        }
+    }
+
+    /// The plan of the last step: `N + 1` predicted states from the current state (the
+    /// fallback plan after a failed solve).
+    pub fn predicted_states(&self) -> Vec<[f64; NX]> {
+        self.solver.iterate().states().collect()
+    }
+
+    /// The planned controls of the last step.
+    pub fn planned_controls(&self) -> Vec<[f64; NU]> {
+        self.solver.iterate().controls().collect()
+    }
+}
