@@ -11,6 +11,7 @@
 
 #![warn(missing_docs)]
 
+pub mod ekf;
 pub mod mhe;
 pub mod model;
 pub mod mpc;

@@ -1,7 +1,7 @@
-use super::{weighted_sq, Bounds, Ocp, StageHessian};
+use super::{weighted_sq, Bounds, CostDerivatives, Ocp, StageHessian};
 use crate::model::{lift, wrap_angle, Discretized, Dynamics, Measurement, Scalar};
 use nalgebra::{SMatrix, SVector};
-use num_dual::DualSVec64;
+use num_dual::{DualSVec64, HyperDualSVec64};
 
 /// The MHE problem: the state trajectory that best explains a window of measurements and
 /// commanded controls.
@@ -132,6 +132,22 @@ where
         }
     }
 
+    /// Value, gradient and exact Hessian of the state-only part of the cost at stage `k`
+    /// (measurement term, plus the arrival cost at the first stage), in one hyper-dual pass.
+    fn state_cost_derivatives(&self, k: usize, x: &[f64; NX], with_arrival: bool) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+        type Hd<const N: usize> = HyperDualSVec64<N, N>;
+        let xd: [Hd<NX>; NX] = std::array::from_fn(|i| Hd::<NX>::from_re(x[i]).derivative1(i).derivative2(i));
+        let mut c = self.measurement_cost(k, &xd);
+        if with_arrival {
+            c += self.arrival_cost(&xd);
+        }
+        (
+            c.re,
+            c.eps1.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1),
+            c.eps1eps2.unwrap_generic(nalgebra::Const::<NX>, nalgebra::Const::<NX>),
+        )
+    }
+
     /// The Gauss-Newton Hessian `2 J' V J` of the measurement cost at stage `k`.
     fn measurement_gn(&self, k: usize, x: &[f64; NX]) -> SMatrix<f64, NX, NX> {
         let xd: [DualSVec64<NX>; NX] =
@@ -212,6 +228,36 @@ where
         }
         h.ux = SMatrix::zeros();
         h.uu = SMatrix::from_diagonal(&self.control_weight.into()) * 2.0;
+        true
+    }
+
+    fn stage_cost_derivatives(&self, k: usize, x: &[f64; NX], u: &[f64; NU], out: &mut CostDerivatives<NX, NU>) -> bool {
+        // The cost separates into a state part (measurement, arrival) and a quadratic
+        // control part, so one hyper-dual pass over the state suffices.
+        let (value, gx, hxx) = self.state_cost_derivatives(k, x, k == 0 && self.arrival.is_some());
+        let um = &self.controls[k];
+        let mut value = value;
+        for i in 0..NU {
+            let w = self.control_weight[i];
+            let e = u[i] - um[i];
+            value += w * e * e;
+            out.grad_u[i] = 2.0 * w * e;
+        }
+        out.value = value;
+        out.grad_x = gx;
+        out.hessian.xx = hxx;
+        out.hessian.ux = SMatrix::zeros();
+        out.hessian.uu = SMatrix::from_diagonal(&self.control_weight.into()) * 2.0;
+        true
+    }
+
+    fn terminal_cost_derivatives(&self, x: &[f64; NX], out: &mut CostDerivatives<NX, NU>) -> bool {
+        let n = self.horizon();
+        let (value, gx, hxx) = self.state_cost_derivatives(n, x, n == 0 && self.arrival.is_some());
+        out.value = value;
+        out.grad_x = gx;
+        out.grad_u.fill(0.0);
+        out.hessian.xx = hxx;
         true
     }
 

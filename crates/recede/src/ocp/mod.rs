@@ -23,7 +23,7 @@ pub use obstacle::CircleObstacle;
 pub use tracking::TrackingOcp;
 
 use crate::model::Scalar;
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 
 /// The largest number of path constraints one stage may carry.
 pub const MAX_PATH_CONSTRAINTS: usize = 16;
@@ -74,6 +74,31 @@ impl<const NX: usize, const NU: usize> Default for StageHessian<NX, NU> {
             xx: SMatrix::zeros(),
             ux: SMatrix::zeros(),
             uu: SMatrix::zeros(),
+        }
+    }
+}
+
+/// Value, gradient and Hessian of one stage cost, filled by
+/// [`Ocp::stage_cost_derivatives`] when a problem computes them itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CostDerivatives<const NX: usize, const NU: usize> {
+    /// The cost value.
+    pub value: f64,
+    /// Gradient with respect to the state.
+    pub grad_x: SVector<f64, NX>,
+    /// Gradient with respect to the control (zero at the terminal stage).
+    pub grad_u: SVector<f64, NU>,
+    /// The exact Hessian.
+    pub hessian: StageHessian<NX, NU>,
+}
+
+impl<const NX: usize, const NU: usize> Default for CostDerivatives<NX, NU> {
+    fn default() -> Self {
+        Self {
+            value: 0.0,
+            grad_x: SVector::zeros(),
+            grad_u: SVector::zeros(),
+            hessian: StageHessian::default(),
         }
     }
 }
@@ -133,6 +158,19 @@ pub trait Ocp<const NX: usize, const NU: usize> {
         _u: &[f64; NU],
         _hessian: &mut StageHessian<NX, NU>,
     ) -> bool {
+        false
+    }
+
+    /// The exact value, gradient and Hessian of `l_k` at `(x, u)`, for costs whose
+    /// structure makes them cheap to compute directly (a quadratic tracking cost, a
+    /// separable least-squares cost). They must agree with [`Ocp::stage_cost`]. Return
+    /// `false` (the default) to let the solver differentiate `stage_cost` automatically.
+    fn stage_cost_derivatives(&self, _k: usize, _x: &[f64; NX], _u: &[f64; NU], _out: &mut CostDerivatives<NX, NU>) -> bool {
+        false
+    }
+
+    /// The same for the terminal cost (the control parts are ignored).
+    fn terminal_cost_derivatives(&self, _x: &[f64; NX], _out: &mut CostDerivatives<NX, NU>) -> bool {
         false
     }
 

@@ -1,4 +1,4 @@
-use super::{weighted_sq, Bounds, CircleObstacle, Ocp, StageHessian};
+use super::{weighted_sq, Bounds, CircleObstacle, CostDerivatives, Ocp, StageHessian};
 use crate::model::{wrap_angle, Discretized, Dynamics, Scalar};
 use nalgebra::SMatrix;
 
@@ -144,6 +144,38 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for Trac
         h.ux = SMatrix::zeros();
         h.uu = SMatrix::from_diagonal(&self.control_weight.into()) * 2.0;
         true
+    }
+
+    fn stage_cost_derivatives(&self, k: usize, x: &[f64; NX], u: &[f64; NU], out: &mut CostDerivatives<NX, NU>) -> bool {
+        let ex = self.state_residual(x, &self.state_ref[k]);
+        let ur = &self.control_ref[k];
+        let mut value = 0.0;
+        for i in 0..NX {
+            let w = self.state_weight[i];
+            value += w * ex[i] * ex[i];
+            out.grad_x[i] = 2.0 * w * ex[i];
+        }
+        for i in 0..NU {
+            let w = self.control_weight[i];
+            let e = u[i] - ur[i];
+            value += w * e * e;
+            out.grad_u[i] = 2.0 * w * e;
+        }
+        out.value = value;
+        self.gauss_newton_stage(k, x, u, &mut out.hessian)
+    }
+
+    fn terminal_cost_derivatives(&self, x: &[f64; NX], out: &mut CostDerivatives<NX, NU>) -> bool {
+        let ex = self.state_residual(x, &self.state_ref[self.horizon()]);
+        let mut value = 0.0;
+        for i in 0..NX {
+            let w = self.terminal_weight[i];
+            value += w * ex[i] * ex[i];
+            out.grad_x[i] = 2.0 * w * ex[i];
+        }
+        out.value = value;
+        out.grad_u.fill(0.0);
+        self.gauss_newton_terminal(x, &mut out.hessian.xx)
     }
 
     fn gauss_newton_terminal(&self, _x: &[f64; NX], h: &mut SMatrix<f64, NX, NX>) -> bool {

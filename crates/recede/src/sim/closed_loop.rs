@@ -90,10 +90,10 @@ pub fn build_estimator(
 ) -> Result<Box<dyn StateEstimator + Send>, SimError> {
     match scenario.estimator.kind {
         EstimatorKind::Mhe => Ok(Box::new(MheEstimator::new(scenario, settings)?)),
-        #[allow(unreachable_patterns)]
-        other => Err(SimError::Estimator(format!(
-            "{other:?} is not available in this build"
-        ))),
+        EstimatorKind::Ekf => Ok(Box::new(
+            super::ekf_estimator::EkfEstimator::new(scenario)
+                .map_err(|e| SimError::Estimator(e.to_string()))?,
+        )),
     }
 }
 

@@ -8,7 +8,7 @@
 use crate::model::{lift, Scalar};
 use crate::ocp::{Ocp, MAX_PATH_CONSTRAINTS};
 use nalgebra::{Const, SMatrix, SVector, U1};
-use num_dual::{DualSVec64, HyperDualSVec64};
+use num_dual::{Dual2SVec64, DualSVec64, HyperDualSVec64};
 
 /// A scalar function of one stage's `(x, u)`, evaluated with any number type.
 pub(crate) trait StageFunction<const NX: usize, const NU: usize> {
@@ -86,23 +86,32 @@ pub(crate) struct StageDerivatives<const NX: usize, const NU: usize> {
     pub huu: SMatrix<f64, NU, NU>,
 }
 
-/// Dynamics and cost with first derivatives, in two dual passes.
+/// Dynamics (and the cost, when `with_cost`) with first derivatives, in two dual passes.
 pub(crate) fn stage_first_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
     p: &P,
     k: usize,
     x: &[f64; NX],
     u: &[f64; NU],
+    with_cost: bool,
 ) -> StageDerivatives<NX, NU> {
     let xd: [DualSVec64<NX>; NX] =
         std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
     let uc = constant(u);
     let fx = p.dynamics(k, &xd, &uc);
-    let lx = p.stage_cost(k, &xd, &uc);
+    let lx = if with_cost {
+        p.stage_cost(k, &xd, &uc)
+    } else {
+        DualSVec64::<NX>::from_re(0.0)
+    };
     let ud: [DualSVec64<NU>; NU] =
         std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
     let xc = constant(x);
     let fu = p.dynamics(k, &xc, &ud);
-    let lu = p.stage_cost(k, &xc, &ud);
+    let lu = if with_cost {
+        p.stage_cost(k, &xc, &ud)
+    } else {
+        DualSVec64::<NU>::from_re(0.0)
+    };
     let mut out = StageDerivatives {
         f: SVector::zeros(),
         a: SMatrix::zeros(),
@@ -124,14 +133,41 @@ pub(crate) fn stage_first_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize
     out
 }
 
-/// Dynamics and cost with first derivatives and the Hessian of `l_k + lam' F_k`, in three
-/// hyper-dual passes that evaluate dynamics and cost together.
+/// Dynamics (and the cost, when `with_cost`) with first derivatives and the Hessian of
+/// `l_k + lam' F_k` (or of `lam' F_k`), in three hyper-dual passes that evaluate dynamics
+/// and cost together.
+///
+/// For stages of up to 12 variables one joint pass over all of them is used (the size is
+/// dispatched at run time to a compile-time dimension, because `NX + NU` cannot be a type
+/// in stable Rust); larger stages use three passes over the (x, x), (u, u) and (x, u)
+/// direction pairs.
 pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
     p: &P,
     k: usize,
     x: &[f64; NX],
     u: &[f64; NU],
     lam_next: &SVector<f64, NX>,
+    with_cost: bool,
+) -> StageDerivatives<NX, NU> {
+    macro_rules! joint {
+        ($($nz:literal)*) => {
+            match NX + NU {
+                $($nz => stage_second_order_joint::<P, NX, NU, $nz>(p, k, x, u, lam_next, with_cost),)*
+                _ => stage_second_order_split(p, k, x, u, lam_next, with_cost),
+            }
+        };
+    }
+    joint!(2 3 4 5 6 7 8 9 10 11 12)
+}
+
+/// [`stage_second_order`] in three hyper-dual passes.
+fn stage_second_order_split<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
+    p: &P,
+    k: usize,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    lam_next: &SVector<f64, NX>,
+    with_cost: bool,
 ) -> StageDerivatives<NX, NU> {
     type Hd<const M: usize, const N: usize> = HyperDualSVec64<M, N>;
     // (x, x)
@@ -139,18 +175,18 @@ pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usiz
         std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
     let uc = constant(u);
     let fxx = p.dynamics(k, &xd, &uc);
-    let lxx = p.stage_cost(k, &xd, &uc);
+    let lxx = if with_cost { p.stage_cost(k, &xd, &uc) } else { Hd::<NX, NX>::from_re(0.0) };
     // (u, u)
     let ud: [Hd<NU, NU>; NU] =
         std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
     let xc = constant(x);
     let fuu = p.dynamics(k, &xc, &ud);
-    let luu = p.stage_cost(k, &xc, &ud);
+    let luu = if with_cost { p.stage_cost(k, &xc, &ud) } else { Hd::<NU, NU>::from_re(0.0) };
     // (x, u)
     let xm: [Hd<NX, NU>; NX] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(x[i]).derivative1(i));
     let um: [Hd<NX, NU>; NU] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(u[i]).derivative2(i));
     let fxu = p.dynamics(k, &xm, &um);
-    let lxu = p.stage_cost(k, &xm, &um);
+    let lxu = if with_cost { p.stage_cost(k, &xm, &um) } else { Hd::<NX, NU>::from_re(0.0) };
 
     let mut lag_xx = lxx;
     let mut lag_uu = luu;
@@ -183,6 +219,56 @@ pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usiz
     out.huu = lag_uu.eps1eps2.unwrap_generic(Const::<NU>, Const::<NU>);
     let hxu: SMatrix<f64, NX, NU> = lag_xu.eps1eps2.unwrap_generic(Const::<NX>, Const::<NU>);
     out.hux = hxu.transpose();
+    out
+}
+
+/// [`stage_second_order`] in a single pass of second-order dual numbers over all `NZ =
+/// NX + NU` stage variables: one evaluation of the model instead of three. Used when
+/// `NZ` is one of the dispatched sizes (see [`stage_second_order`]).
+fn stage_second_order_joint<P: Ocp<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
+    p: &P,
+    k: usize,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    lam_next: &SVector<f64, NX>,
+    with_cost: bool,
+) -> StageDerivatives<NX, NU> {
+    debug_assert_eq!(NX + NU, NZ);
+    type D2<const N: usize> = Dual2SVec64<N>;
+    let xd: [D2<NZ>; NX] = std::array::from_fn(|i| D2::<NZ>::from_re(x[i]).derivative(i));
+    let ud: [D2<NZ>; NU] = std::array::from_fn(|i| D2::<NZ>::from_re(u[i]).derivative(NX + i));
+    let f = p.dynamics(k, &xd, &ud);
+    let mut lag = if with_cost { p.stage_cost(k, &xd, &ud) } else { D2::<NZ>::from_re(0.0) };
+    let cost = lag.re;
+    let grad: SMatrix<f64, 1, NZ> = lag.v1.unwrap_generic(U1, Const::<NZ>);
+    let mut out = StageDerivatives {
+        f: SVector::zeros(),
+        a: SMatrix::zeros(),
+        b: SMatrix::zeros(),
+        cost,
+        gx: SVector::from_fn(|i, _| grad[i]),
+        gu: SVector::from_fn(|i, _| grad[NX + i]),
+        hxx: SMatrix::zeros(),
+        hux: SMatrix::zeros(),
+        huu: SMatrix::zeros(),
+    };
+    for i in 0..NX {
+        out.f[i] = f[i].re;
+        let row: SMatrix<f64, 1, NZ> = f[i].v1.unwrap_generic(U1, Const::<NZ>);
+        for j in 0..NX {
+            out.a[(i, j)] = row[j];
+        }
+        for j in 0..NU {
+            out.b[(i, j)] = row[NX + j];
+        }
+        if lam_next[i] != 0.0 {
+            lag += f[i] * lam_next[i];
+        }
+    }
+    let h: SMatrix<f64, NZ, NZ> = lag.v2.unwrap_generic(Const::<NZ>, Const::<NZ>);
+    out.hxx = SMatrix::from_fn(|i, j| h[(i, j)]);
+    out.hux = SMatrix::from_fn(|i, j| h[(NX + i, j)]);
+    out.huu = SMatrix::from_fn(|i, j| h[(NX + i, NX + j)]);
     out
 }
 

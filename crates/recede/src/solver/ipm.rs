@@ -9,7 +9,7 @@ use super::riccati::{backward, forward, StageWork};
 use super::{
     HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus, SolverSettings,
 };
-use crate::ocp::{Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
+use crate::ocp::{CostDerivatives, Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
 use nalgebra::{SMatrix, SVector};
 use std::time::Instant;
 
@@ -205,6 +205,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             kkt: KktResiduals::default(),
             mu: 0.0,
             regularization: 0.0,
+            factorizations: 0,
+            line_search_trials: 0,
             solve_time: Default::default(),
         };
         let status = self.run(problem, &mut info, start);
@@ -318,7 +320,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let tau = 0.99_f64.max(1.0 - mu);
 
             self.condense(n, mu, free);
-            let Some(delta) = self.factorize(n, free) else {
+            let Some(delta) = self.factorize(n, free, &mut info.factorizations) else {
                 break SolveStatus::Stalled;
             };
             info.regularization = info.regularization.max(delta);
@@ -340,6 +342,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let mut f_type = false;
             let slack = 10.0 * f64::EPSILON * phi0.abs().max(1.0);
             for _ in 0..MAX_BACKTRACKS {
+                info.line_search_trials += 1;
                 let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
                 let in_filter = theta > filter_theta_max
                     || self.filter.iter().any(|&(tj, pj)| {
@@ -545,17 +548,21 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let st = &mut self.stages[k];
             if k < n {
                 let u = self.iterate.control(k);
-                let d = match mode {
-                    HessianMode::Exact => {
-                        stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1])
-                    }
+                let mut cd = CostDerivatives::default();
+                let own_cost = problem.stage_cost_derivatives(k, &x, &u, &mut cd);
+                let mut d = match mode {
+                    HessianMode::Exact => stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1], !own_cost),
                     HessianMode::GaussNewton => {
-                        let mut d = stage_first_order(problem, k, &x, &u);
+                        let mut d = stage_first_order(problem, k, &x, &u, !own_cost);
                         let mut h = StageHessian::default();
                         if problem.gauss_newton_stage(k, &x, &u, &mut h) {
                             d.hxx = h.xx;
                             d.hux = h.ux;
                             d.huu = h.uu;
+                        } else if own_cost {
+                            d.hxx = cd.hessian.xx;
+                            d.hux = cd.hessian.ux;
+                            d.huu = cd.hessian.uu;
                         } else {
                             let so = second_order(&StageCost { problem, k }, &x, &u);
                             d.hxx = so.hxx;
@@ -565,6 +572,16 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                         d
                     }
                 };
+                if own_cost {
+                    d.cost = cd.value;
+                    d.gx = cd.grad_x;
+                    d.gu = cd.grad_u;
+                    if mode == HessianMode::Exact {
+                        d.hxx += cd.hessian.xx;
+                        d.hux += cd.hessian.ux;
+                        d.huu += cd.hessian.uu;
+                    }
+                }
                 st.f = d.f;
                 st.a = d.a;
                 st.b = d.b;
@@ -608,34 +625,51 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 self.path.gu[range.clone()]
                     .iter_mut()
                     .for_each(|v| *v = SVector::zeros());
-                match mode {
-                    HessianMode::Exact => {
+                let mut cd = CostDerivatives::<NX, NU>::default();
+                if problem.terminal_cost_derivatives(&x, &mut cd) {
+                    st.cost = cd.value;
+                    st.grad_x = cd.grad_x;
+                    let mut hg = SMatrix::<f64, NX, NX>::zeros();
+                    st.hxx = if mode == HessianMode::GaussNewton && problem.gauss_newton_terminal(&x, &mut hg) {
+                        hg
+                    } else {
+                        cd.hessian.xx
+                    };
+                    if mode == HessianMode::Exact && m > 0 {
                         let lag = TerminalLagrangian::<P, NU> {
                             problem,
                             k,
-                            cost_weight: 1.0,
+                            cost_weight: 0.0,
                             z: zk,
                         };
-                        let (mut value, mut gx, h) = second_order_x(&lag, &x);
-                        for i in 0..m {
-                            gx -= self.path.gx[k * m + i] * zk[i];
-                            value -= self.path.g[k * m + i] * zk[i];
-                        }
-                        st.cost = value;
-                        st.grad_x = gx;
-                        st.hxx = h;
+                        st.hxx += second_order_x(&lag, &x).2;
                     }
-                    HessianMode::GaussNewton => {
-                        let cost = TerminalCost::<P, NU> { problem };
-                        let (value, gx, h) = second_order_x(&cost, &x);
-                        st.cost = value;
-                        st.grad_x = gx;
-                        let mut hg = SMatrix::<f64, NX, NX>::zeros();
-                        st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) {
-                            hg
-                        } else {
-                            h
-                        };
+                } else {
+                    match mode {
+                        HessianMode::Exact => {
+                            let lag = TerminalLagrangian::<P, NU> {
+                                problem,
+                                k,
+                                cost_weight: 1.0,
+                                z: zk,
+                            };
+                            let (mut value, mut gx, h) = second_order_x(&lag, &x);
+                            for i in 0..m {
+                                gx -= self.path.gx[k * m + i] * zk[i];
+                                value -= self.path.g[k * m + i] * zk[i];
+                            }
+                            st.cost = value;
+                            st.grad_x = gx;
+                            st.hxx = h;
+                        }
+                        HessianMode::GaussNewton => {
+                            let cost = TerminalCost::<P, NU> { problem };
+                            let (value, gx, h) = second_order_x(&cost, &x);
+                            st.cost = value;
+                            st.grad_x = gx;
+                            let mut hg = SMatrix::<f64, NX, NX>::zeros();
+                            st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) { hg } else { h };
+                        }
                     }
                 }
                 st.grad_u = SVector::zeros();
@@ -825,7 +859,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
 
     /// Factorises the Newton system, regularising the Hessian until the inertia is right
     /// (IPOPT's heuristic). Returns the regularisation used, or `None` when none works.
-    fn factorize(&mut self, n: usize, free: bool) -> Option<f64> {
+    fn factorize(&mut self, n: usize, free: bool, count: &mut usize) -> Option<f64> {
+        *count += 1;
         if backward(&mut self.stages, n, 0.0, free) {
             return Some(0.0);
         }
@@ -836,6 +871,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         };
         let growth = if self.delta_last == 0.0 { 100.0 } else { 8.0 };
         while delta <= 1e40 {
+            *count += 1;
             if backward(&mut self.stages, n, delta, free) {
                 self.delta_last = delta;
                 return Some(delta);

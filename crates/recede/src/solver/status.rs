@@ -75,6 +75,11 @@ pub struct SolveInfo {
     pub mu: f64,
     /// Largest Hessian regularisation used in this solve.
     pub regularization: f64,
+    /// Riccati factorisations (more than one per iteration when the Hessian needed
+    /// regularising).
+    pub factorizations: usize,
+    /// Trial points evaluated by the line search.
+    pub line_search_trials: usize,
     /// Wall-clock time of the solve.
     pub solve_time: Duration,
 }

@@ -1,0 +1,314 @@
+//! An extended Kalman filter over any [`Dynamics`] and [`Measurement`]: the baseline the
+//! MHE is compared against.
+//!
+//! The filter linearises the discretised model `x+ = F(x, u)` and the sensor `y = h(x)` at
+//! the current estimate, with exact Jacobians from num-dual's dual numbers (the model is
+//! written once, generically, as for the MPC and the MHE):
+//!
+//! - **predict** with the commanded control `u`:
+//!   `x <- F(x, u)`, `P <- A P A' + B diag(actuator_std^2) B'` where `A = dF/dx` and
+//!   `B = dF/du`: the actuator noise, added to the commanded control, enters through the
+//!   control Jacobian;
+//! - **update** with a measurement `y`: the innovation `e = y - h(x)` (angle outputs, see
+//!   [`Measurement::angle_outputs`], wrapped to (-pi, pi]), `S = H P H' + R` with
+//!   `R = diag(sensor_std^2)`, the gain `K = P H' S^-1`, `x <- x + K e`, and the covariance in
+//!   Joseph form `P <- (I - K H) P (I - K H)' + K R K'`, which stays symmetric and positive
+//!   semidefinite in floating point. Outputs that [`Measurement::informative`] flags (the
+//!   bearing at zero range) or that are not finite are skipped: they change neither the state
+//!   nor the covariance.
+//!
+//! The state is not wrapped: an angle state keeps the value the model propagates, like the
+//! ground truth of the simulation. Trouble (a non-finite number, an innovation covariance that
+//! is not positive definite) is an [`EkfError`] and leaves the filter as it was.
+//!
+//! On a linear model the filter is the Kalman filter:
+//!
+//! ```
+//! use recede::ekf::Ekf;
+//! use recede::model::{Discretized, Dynamics, Integrator, Measurement, Scalar};
+//!
+//! /// A double integrator driven by an acceleration.
+//! struct DoubleIntegrator;
+//! impl Dynamics<2, 1> for DoubleIntegrator {
+//!     fn rhs<S: Scalar>(&self, x: &[S; 2], u: &[S; 1]) -> [S; 2] {
+//!         [x[1], u[0]]
+//!     }
+//! }
+//! /// The position, measured directly.
+//! struct Position;
+//! impl Measurement<2, 1> for Position {
+//!     fn measure<S: Scalar>(&self, x: &[S; 2]) -> [S; 1] {
+//!         [x[0]]
+//!     }
+//! }
+//!
+//! let model = Discretized::new(DoubleIntegrator, 0.1, Integrator::Euler);
+//! let mut ekf = Ekf::new(model, Position, [0.0, 0.0], [1.0, 1.0], [0.1], [0.05]).unwrap();
+//! ekf.predict(&[1.0]).unwrap();
+//! ekf.update(&[0.02]).unwrap();
+//! assert!(ekf.state()[0] > 0.0 && ekf.covariance()[(0, 0)] < 1.0);
+//! ```
+
+use crate::model::{wrap_angle, Discretized, Dynamics, Measurement};
+use nalgebra::{SMatrix, SVector};
+use num_dual::DualSVec64;
+
+/// Why an EKF step was refused; the filter is left unchanged.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EkfError {
+    /// A noise standard deviation or a prior variance is negative, NaN or infinite.
+    #[error("{name}[{index}]: must be finite and not negative, got {value}")]
+    InvalidNoise {
+        /// Which setting (`actuator_std`, `sensor_std`, `prior_variance`).
+        name: &'static str,
+        /// The component.
+        index: usize,
+        /// The rejected value.
+        value: f64,
+    },
+    /// A control, a measurement (of an informative output), a model value or a Jacobian
+    /// was NaN or infinite, or the result would have been.
+    #[error("non-finite number in the {0}")]
+    NonFinite(&'static str),
+    /// The innovation covariance `H P H' + R` is not positive definite.
+    #[error("the innovation covariance is not positive definite")]
+    SingularInnovation,
+}
+
+/// What one measurement update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EkfUpdate<const NY: usize> {
+    /// The innovation `y - h(x)` at the predicted state (angle outputs wrapped; zero for a
+    /// skipped output).
+    pub innovation: [f64; NY],
+    /// Which outputs were used (the others were masked or not finite).
+    pub used: [bool; NY],
+}
+
+/// An extended Kalman filter for a discretised model with `NX` states and `NU` controls
+/// and a sensor with `NY` outputs.
+#[derive(Debug, Clone)]
+pub struct Ekf<M, H, const NX: usize, const NU: usize, const NY: usize> {
+    model: Discretized<M>,
+    sensor: H,
+    x: [f64; NX],
+    p: SMatrix<f64, NX, NX>,
+    actuator_var: [f64; NU],
+    sensor_var: [f64; NY],
+    output_angles: [bool; NY],
+}
+
+fn variances<const N: usize>(name: &'static str, std: [f64; N]) -> Result<[f64; N], EkfError> {
+    for (index, &value) in std.iter().enumerate() {
+        if !value.is_finite() || value < 0.0 {
+            return Err(EkfError::InvalidNoise { name, index, value });
+        }
+    }
+    Ok(std.map(|s| s * s))
+}
+
+fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+impl<M, H, const NX: usize, const NU: usize, const NY: usize> Ekf<M, H, NX, NU, NY>
+where
+    M: Dynamics<NX, NU>,
+    H: Measurement<NX, NY>,
+{
+    /// A filter starting at `x0` with the diagonal covariance `prior_variance`, with
+    /// actuator noise of standard deviation `actuator_std` on each control and sensor noise
+    /// of standard deviation `sensor_std` on each output (all finite and `>= 0`).
+    pub fn new(
+        model: Discretized<M>,
+        sensor: H,
+        x0: [f64; NX],
+        prior_variance: [f64; NX],
+        actuator_std: [f64; NU],
+        sensor_std: [f64; NY],
+    ) -> Result<Self, EkfError> {
+        for (index, &value) in prior_variance.iter().enumerate() {
+            if !value.is_finite() || value < 0.0 {
+                return Err(EkfError::InvalidNoise {
+                    name: "prior_variance",
+                    index,
+                    value,
+                });
+            }
+        }
+        if x0.iter().any(|v| !v.is_finite()) {
+            return Err(EkfError::NonFinite("initial state"));
+        }
+        let actuator_var = variances("actuator_std", actuator_std)?;
+        let sensor_var = variances("sensor_std", sensor_std)?;
+        let output_angles = sensor.angle_outputs();
+        Ok(Self {
+            model,
+            sensor,
+            x: x0,
+            p: SMatrix::from_diagonal(&SVector::from(prior_variance)),
+            actuator_var,
+            sensor_var,
+            output_angles,
+        })
+    }
+
+    /// The current state estimate.
+    pub fn state(&self) -> [f64; NX] {
+        self.x
+    }
+
+    /// The current error covariance.
+    pub fn covariance(&self) -> &SMatrix<f64, NX, NX> {
+        &self.p
+    }
+
+    /// The discretised model.
+    pub fn model(&self) -> &Discretized<M> {
+        &self.model
+    }
+
+    /// The sensor model.
+    pub fn sensor(&self) -> &H {
+        &self.sensor
+    }
+
+    /// The diagonal of the actuator noise covariance.
+    pub fn actuator_variance(&self) -> [f64; NU] {
+        self.actuator_var
+    }
+
+    /// The diagonal of the measurement noise covariance `R`.
+    pub fn sensor_variance(&self) -> [f64; NY] {
+        self.sensor_var
+    }
+
+    /// Replaces the state and its covariance (e.g. while the ground truth is known).
+    /// Non-finite input is refused.
+    pub fn reset(
+        &mut self,
+        x: [f64; NX],
+        covariance: SMatrix<f64, NX, NX>,
+    ) -> Result<(), EkfError> {
+        if x.iter().any(|v| !v.is_finite()) || !all_finite(&covariance) {
+            return Err(EkfError::NonFinite("reset state or covariance"));
+        }
+        self.x = x;
+        self.p = (covariance + covariance.transpose()) * 0.5;
+        Ok(())
+    }
+
+    /// The state Jacobian `A = dF/dx` and control Jacobian `B = dF/du` of the discretised
+    /// model at `(x, u)`, and `F(x, u)` itself.
+    pub fn model_jacobians(
+        &self,
+        x: &[f64; NX],
+        u: &[f64; NU],
+    ) -> ([f64; NX], SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        let xd: [DualSVec64<NX>; NX] =
+            std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+        let ud: [DualSVec64<NX>; NU] = std::array::from_fn(|i| DualSVec64::<NX>::from_re(u[i]));
+        let fx = self.model.step(&xd, &ud);
+        let mut a = SMatrix::<f64, NX, NX>::zeros();
+        let mut next = [0.0; NX];
+        for (i, fi) in fx.iter().enumerate() {
+            next[i] = fi.re;
+            let row: SVector<f64, NX> = fi.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
+            a.set_row(i, &row.transpose());
+        }
+        let xc: [DualSVec64<NU>; NX] = std::array::from_fn(|i| DualSVec64::<NU>::from_re(x[i]));
+        let uc: [DualSVec64<NU>; NU] =
+            std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
+        let fu = self.model.step(&xc, &uc);
+        let mut b = SMatrix::<f64, NX, NU>::zeros();
+        for (i, fi) in fu.iter().enumerate() {
+            let row: SVector<f64, NU> = fi.eps.unwrap_generic(nalgebra::Const::<NU>, nalgebra::U1);
+            b.set_row(i, &row.transpose());
+        }
+        (next, a, b)
+    }
+
+    /// The measurement `h(x)` and its Jacobian `dh/dx`.
+    pub fn measurement_jacobian(&self, x: &[f64; NX]) -> ([f64; NY], SMatrix<f64, NY, NX>) {
+        let xd: [DualSVec64<NX>; NX] =
+            std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+        let h = self.sensor.measure(&xd);
+        let mut jac = SMatrix::<f64, NY, NX>::zeros();
+        let mut value = [0.0; NY];
+        for (i, hi) in h.iter().enumerate() {
+            value[i] = hi.re;
+            let row: SVector<f64, NX> = hi.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
+            jac.set_row(i, &row.transpose());
+        }
+        (value, jac)
+    }
+
+    /// The time update with the commanded control `u`:
+    /// `x <- F(x, u)`, `P <- A P A' + B diag(actuator_std^2) B'`.
+    pub fn predict(&mut self, u: &[f64; NU]) -> Result<(), EkfError> {
+        if u.iter().any(|v| !v.is_finite()) {
+            return Err(EkfError::NonFinite("control"));
+        }
+        let (next, a, b) = self.model_jacobians(&self.x, u);
+        if next.iter().any(|v| !v.is_finite()) || !all_finite(&a) || !all_finite(&b) {
+            return Err(EkfError::NonFinite("model prediction"));
+        }
+        let qu = SMatrix::<f64, NU, NU>::from_diagonal(&SVector::from(self.actuator_var));
+        let p = a * self.p * a.transpose() + b * qu * b.transpose();
+        let p = (p + p.transpose()) * 0.5;
+        if !all_finite(&p) {
+            return Err(EkfError::NonFinite("predicted covariance"));
+        }
+        self.x = next;
+        self.p = p;
+        Ok(())
+    }
+
+    /// The measurement update with `y`; masked and non-finite outputs are skipped. With no
+    /// usable output the filter is unchanged.
+    pub fn update(&mut self, y: &[f64; NY]) -> Result<EkfUpdate<NY>, EkfError> {
+        let informative = self.sensor.informative(y);
+        let used: [bool; NY] = std::array::from_fn(|i| informative[i] && y[i].is_finite());
+        let (h, jac) = self.measurement_jacobian(&self.x);
+        let mut innovation = [0.0; NY];
+        let mut hm = SMatrix::<f64, NY, NX>::zeros();
+        let mut r = SMatrix::<f64, NY, NY>::identity();
+        for i in 0..NY {
+            if !used[i] {
+                continue;
+            }
+            let e = y[i] - h[i];
+            innovation[i] = if self.output_angles[i] {
+                wrap_angle(e)
+            } else {
+                e
+            };
+            hm.set_row(i, &jac.row(i));
+            r[(i, i)] = self.sensor_var[i];
+        }
+        if !used.iter().any(|&u| u) {
+            return Ok(EkfUpdate { innovation, used });
+        }
+        if innovation.iter().any(|v| !v.is_finite()) || !all_finite(&hm) {
+            return Err(EkfError::NonFinite("measurement model"));
+        }
+        let s = hm * self.p * hm.transpose() + r;
+        let s = (s + s.transpose()) * 0.5;
+        let chol = s.cholesky().ok_or(EkfError::SingularInnovation)?;
+        // K = P H' S^-1, from S K' = H P (S and P symmetric).
+        let k = chol.solve(&(hm * self.p)).transpose();
+        let dx = k * SVector::from(innovation);
+        let ikh = SMatrix::<f64, NX, NX>::identity() - k * hm;
+        // Skipped outputs have zero rows in H, hence zero columns in K: their placeholder
+        // variance in R contributes nothing here.
+        let p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
+        let p = (p + p.transpose()) * 0.5;
+        let x: [f64; NX] = std::array::from_fn(|i| self.x[i] + dx[i]);
+        if x.iter().any(|v| !v.is_finite()) || !all_finite(&p) {
+            return Err(EkfError::NonFinite("updated state or covariance"));
+        }
+        self.x = x;
+        self.p = p;
+        Ok(EkfUpdate { innovation, used })
+    }
+}
