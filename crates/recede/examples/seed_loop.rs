@@ -8,7 +8,10 @@ use std::time::Instant;
 
 fn main() {
     let scenario = Scenario::builtin("seed").expect("built-in");
-    let reps: usize = std::env::var("REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(5);
+    let reps: usize = std::env::var("REPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(5);
     let mut loop_times = Vec::new();
     let mut last = None;
     for _ in 0..reps {

@@ -14,5 +14,11 @@ fn main() {
         total_it += o.info.iterations;
     }
     let el = t.elapsed();
-    println!("{} steps, {} iterations, {:?} total, {:?} per iteration", out.steps.len(), total_it, el, el / total_it as u32);
+    println!(
+        "{} steps, {} iterations, {:?} total, {:?} per iteration",
+        out.steps.len(),
+        total_it,
+        el,
+        el / total_it as u32
+    );
 }

@@ -352,7 +352,23 @@ fn in_the_seed_scenario_the_ekf_tracks_the_truth_to_a_few_cm() {
 fn zz_trace() {
     for seed in [1u64, 2, 3, 4, 5] {
         let (out, worst) = ekf_run(Startup::Seed, seed);
-        let errs: Vec<String> = out.steps.iter().filter(|st| st.estimator.is_some()).step_by(5).map(|st| format!("{:.3}", (st.estimate[0] - st.truth[0]).hypot(st.estimate[1] - st.truth[1]))).collect();
-        println!("seed {seed} steps {} worst {worst:.3} rmse {:?}: {}", out.steps.len(), out.summary.rmse, errs.join(" "));
+        let errs: Vec<String> = out
+            .steps
+            .iter()
+            .filter(|st| st.estimator.is_some())
+            .step_by(5)
+            .map(|st| {
+                format!(
+                    "{:.3}",
+                    (st.estimate[0] - st.truth[0]).hypot(st.estimate[1] - st.truth[1])
+                )
+            })
+            .collect();
+        println!(
+            "seed {seed} steps {} worst {worst:.3} rmse {:?}: {}",
+            out.steps.len(),
+            out.summary.rmse,
+            errs.join(" ")
+        );
     }
 }

@@ -63,7 +63,7 @@ mod tests {
         assert!((y[1] - std::f64::consts::PI).abs() < 1e-9);
         let y = s.measure(&[-1.0, -1e-12, 0.0]);
         assert!((y[1] + std::f64::consts::PI).abs() < 1e-9);
-        let y = s.measure(&[0.0, 0.0, 0.0]);
+        let y: [f64; 2] = s.measure(&[0.0, 0.0, 0.0]);
         assert!(y.iter().all(|v| v.is_finite()));
         assert!(y[0].abs() < 1e-6);
     }

@@ -134,9 +134,15 @@ where
 
     /// Value, gradient and exact Hessian of the state-only part of the cost at stage `k`
     /// (measurement term, plus the arrival cost at the first stage), in one hyper-dual pass.
-    fn state_cost_derivatives(&self, k: usize, x: &[f64; NX], with_arrival: bool) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+    fn state_cost_derivatives(
+        &self,
+        k: usize,
+        x: &[f64; NX],
+        with_arrival: bool,
+    ) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
         type Hd<const N: usize> = HyperDualSVec64<N, N>;
-        let xd: [Hd<NX>; NX] = std::array::from_fn(|i| Hd::<NX>::from_re(x[i]).derivative1(i).derivative2(i));
+        let xd: [Hd<NX>; NX] =
+            std::array::from_fn(|i| Hd::<NX>::from_re(x[i]).derivative1(i).derivative2(i));
         let mut c = self.measurement_cost(k, &xd);
         if with_arrival {
             c += self.arrival_cost(&xd);
@@ -144,7 +150,8 @@ where
         (
             c.re,
             c.eps1.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1),
-            c.eps1eps2.unwrap_generic(nalgebra::Const::<NX>, nalgebra::Const::<NX>),
+            c.eps1eps2
+                .unwrap_generic(nalgebra::Const::<NX>, nalgebra::Const::<NX>),
         )
     }
 
@@ -231,7 +238,13 @@ where
         true
     }
 
-    fn stage_cost_derivatives(&self, k: usize, x: &[f64; NX], u: &[f64; NU], out: &mut CostDerivatives<NX, NU>) -> bool {
+    fn stage_cost_derivatives(
+        &self,
+        k: usize,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        out: &mut CostDerivatives<NX, NU>,
+    ) -> bool {
         // The cost separates into a state part (measurement, arrival) and a quadratic
         // control part, so one hyper-dual pass over the state suffices.
         let (value, gx, hxx) = self.state_cost_derivatives(k, x, k == 0 && self.arrival.is_some());

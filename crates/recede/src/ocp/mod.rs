@@ -165,12 +165,22 @@ pub trait Ocp<const NX: usize, const NU: usize> {
     /// structure makes them cheap to compute directly (a quadratic tracking cost, a
     /// separable least-squares cost). They must agree with [`Ocp::stage_cost`]. Return
     /// `false` (the default) to let the solver differentiate `stage_cost` automatically.
-    fn stage_cost_derivatives(&self, _k: usize, _x: &[f64; NX], _u: &[f64; NU], _out: &mut CostDerivatives<NX, NU>) -> bool {
+    fn stage_cost_derivatives(
+        &self,
+        _k: usize,
+        _x: &[f64; NX],
+        _u: &[f64; NU],
+        _out: &mut CostDerivatives<NX, NU>,
+    ) -> bool {
         false
     }
 
     /// The same for the terminal cost (the control parts are ignored).
-    fn terminal_cost_derivatives(&self, _x: &[f64; NX], _out: &mut CostDerivatives<NX, NU>) -> bool {
+    fn terminal_cost_derivatives(
+        &self,
+        _x: &[f64; NX],
+        _out: &mut CostDerivatives<NX, NU>,
+    ) -> bool {
         false
     }
 

@@ -146,7 +146,13 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for Trac
         true
     }
 
-    fn stage_cost_derivatives(&self, k: usize, x: &[f64; NX], u: &[f64; NU], out: &mut CostDerivatives<NX, NU>) -> bool {
+    fn stage_cost_derivatives(
+        &self,
+        k: usize,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        out: &mut CostDerivatives<NX, NU>,
+    ) -> bool {
         let ex = self.state_residual(x, &self.state_ref[k]);
         let ur = &self.control_ref[k];
         let mut value = 0.0;

@@ -175,18 +175,30 @@ fn stage_second_order_split<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
         std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
     let uc = constant(u);
     let fxx = p.dynamics(k, &xd, &uc);
-    let lxx = if with_cost { p.stage_cost(k, &xd, &uc) } else { Hd::<NX, NX>::from_re(0.0) };
+    let lxx = if with_cost {
+        p.stage_cost(k, &xd, &uc)
+    } else {
+        Hd::<NX, NX>::from_re(0.0)
+    };
     // (u, u)
     let ud: [Hd<NU, NU>; NU] =
         std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
     let xc = constant(x);
     let fuu = p.dynamics(k, &xc, &ud);
-    let luu = if with_cost { p.stage_cost(k, &xc, &ud) } else { Hd::<NU, NU>::from_re(0.0) };
+    let luu = if with_cost {
+        p.stage_cost(k, &xc, &ud)
+    } else {
+        Hd::<NU, NU>::from_re(0.0)
+    };
     // (x, u)
     let xm: [Hd<NX, NU>; NX] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(x[i]).derivative1(i));
     let um: [Hd<NX, NU>; NU] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(u[i]).derivative2(i));
     let fxu = p.dynamics(k, &xm, &um);
-    let lxu = if with_cost { p.stage_cost(k, &xm, &um) } else { Hd::<NX, NU>::from_re(0.0) };
+    let lxu = if with_cost {
+        p.stage_cost(k, &xm, &um)
+    } else {
+        Hd::<NX, NU>::from_re(0.0)
+    };
 
     let mut lag_xx = lxx;
     let mut lag_uu = luu;
@@ -238,7 +250,11 @@ fn stage_second_order_joint<P: Ocp<NX, NU>, const NX: usize, const NU: usize, co
     let xd: [D2<NZ>; NX] = std::array::from_fn(|i| D2::<NZ>::from_re(x[i]).derivative(i));
     let ud: [D2<NZ>; NU] = std::array::from_fn(|i| D2::<NZ>::from_re(u[i]).derivative(NX + i));
     let f = p.dynamics(k, &xd, &ud);
-    let mut lag = if with_cost { p.stage_cost(k, &xd, &ud) } else { D2::<NZ>::from_re(0.0) };
+    let mut lag = if with_cost {
+        p.stage_cost(k, &xd, &ud)
+    } else {
+        D2::<NZ>::from_re(0.0)
+    };
     let cost = lag.re;
     let grad: SMatrix<f64, 1, NZ> = lag.v1.unwrap_generic(U1, Const::<NZ>);
     let mut out = StageDerivatives {
@@ -387,5 +403,160 @@ pub(crate) fn constraint_jacobians<P: Ocp<NX, NU>, const NX: usize, const NU: us
             }
         }
         None => gu[..m].iter_mut().for_each(|v| *v = SVector::zeros()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Automatic derivatives against central finite differences of plain `f64` evaluations.
+    use super::*;
+    use crate::model::{Discretized, Integrator, RangeBearing, Unicycle};
+    use crate::ocp::{Bounds, CostDerivatives, EstimationOcp, TrackingOcp};
+
+    fn lagrangian<P: Ocp<3, 2>>(p: &P, k: usize, z: &[f64; 5], lam: &[f64; 3]) -> f64 {
+        let x = [z[0], z[1], z[2]];
+        let u = [z[3], z[4]];
+        let f = p.dynamics(k, &x, &u);
+        p.stage_cost(k, &x, &u) + (0..3).map(|i| lam[i] * f[i]).sum::<f64>()
+    }
+
+    fn check<P: Ocp<3, 2>>(p: &P, k: usize, x: [f64; 3], u: [f64; 2], lam: [f64; 3]) {
+        let lam_v = SVector::<f64, 3>::from(lam);
+        let joint = stage_second_order(p, k, &x, &u, &lam_v, true);
+        let split = stage_second_order_split(p, k, &x, &u, &lam_v, true);
+        let first = stage_first_order(p, k, &x, &u, true);
+        let z0 = [x[0], x[1], x[2], u[0], u[1]];
+        let h = 1e-6;
+        // First derivatives: dynamics Jacobian and cost gradient.
+        for j in 0..5 {
+            let (mut zp, mut zm) = (z0, z0);
+            zp[j] += h;
+            zm[j] -= h;
+            let fp = p.dynamics(k, &[zp[0], zp[1], zp[2]], &[zp[3], zp[4]]);
+            let fm = p.dynamics(k, &[zm[0], zm[1], zm[2]], &[zm[3], zm[4]]);
+            let cp = p.stage_cost(k, &[zp[0], zp[1], zp[2]], &[zp[3], zp[4]]);
+            let cm = p.stage_cost(k, &[zm[0], zm[1], zm[2]], &[zm[3], zm[4]]);
+            let dc = (cp - cm) / (2.0 * h);
+            let ad_c = if j < 3 { joint.gx[j] } else { joint.gu[j - 3] };
+            assert!(
+                (dc - ad_c).abs() < 1e-5 * (1.0 + dc.abs()),
+                "cost gradient {j}: fd {dc} ad {ad_c}"
+            );
+            for i in 0..3 {
+                let df = (fp[i] - fm[i]) / (2.0 * h);
+                let ad = if j < 3 {
+                    joint.a[(i, j)]
+                } else {
+                    joint.b[(i, j - 3)]
+                };
+                assert!((df - ad).abs() < 1e-7, "dF{i}/dz{j}: fd {df} ad {ad}");
+                let ad1 = if j < 3 {
+                    first.a[(i, j)]
+                } else {
+                    first.b[(i, j - 3)]
+                };
+                assert!((ad1 - ad).abs() < 1e-12);
+            }
+        }
+        // Second derivatives of the Lagrangian by second differences.
+        let hh = 1e-4;
+        let ad_h = |i: usize, j: usize, d: &StageDerivatives<3, 2>| match (i < 3, j < 3) {
+            (true, true) => d.hxx[(i, j)],
+            (false, true) => d.hux[(i - 3, j)],
+            (true, false) => d.hux[(j - 3, i)],
+            (false, false) => d.huu[(i - 3, j - 3)],
+        };
+        for i in 0..5 {
+            for j in 0..5 {
+                let mut e = [[z0; 2]; 2];
+                for (a, sa) in [(0, 1.0), (1, -1.0)] {
+                    for (b, sb) in [(0, 1.0), (1, -1.0)] {
+                        e[a][b][i] += sa * hh;
+                        e[a][b][j] += sb * hh;
+                    }
+                }
+                let l = |z: &[f64; 5]| lagrangian(p, k, z, &lam);
+                let fd = (l(&e[0][0]) - l(&e[0][1]) - l(&e[1][0]) + l(&e[1][1])) / (4.0 * hh * hh);
+                let ad = ad_h(i, j, &joint);
+                assert!(
+                    (fd - ad).abs() < 1e-4 * (1.0 + fd.abs()),
+                    "H[{i}][{j}]: fd {fd} ad {ad}"
+                );
+                assert!(
+                    (ad_h(i, j, &split) - ad).abs() < 1e-10 * (1.0 + ad.abs()),
+                    "split vs joint H[{i}][{j}]"
+                );
+            }
+        }
+        // A problem's own cost derivatives agree with automatic differentiation.
+        let mut own = CostDerivatives::<3, 2>::default();
+        if p.stage_cost_derivatives(k, &x, &u, &mut own) {
+            let ad = stage_second_order(p, k, &x, &u, &SVector::zeros(), true);
+            assert!((own.value - ad.cost).abs() < 1e-12 * (1.0 + ad.cost.abs()));
+            assert!((own.grad_x - ad.gx).amax() < 1e-9 * (1.0 + ad.gx.amax()));
+            assert!((own.grad_u - ad.gu).amax() < 1e-9 * (1.0 + ad.gu.amax()));
+            assert!((own.hessian.xx - ad.hxx).amax() < 1e-8 * (1.0 + ad.hxx.amax()));
+            assert!((own.hessian.ux - ad.hux).amax() < 1e-8 * (1.0 + ad.hux.amax()));
+            assert!((own.hessian.uu - ad.huu).amax() < 1e-8 * (1.0 + ad.huu.amax()));
+        }
+    }
+
+    fn tracking(integrator: Integrator) -> TrackingOcp<Unicycle, 3, 2> {
+        let model = Discretized::new(Unicycle, 0.1, integrator);
+        let mut ocp = TrackingOcp::new(
+            model,
+            5,
+            [3.5, 3.5, 0.0],
+            [0.1, 0.0],
+            [1.0, 5.0, 0.5],
+            [0.05, 0.05],
+        );
+        ocp.terminal_weight = [1.0, 2.0, 3.0];
+        ocp
+    }
+
+    fn estimation(integrator: Integrator) -> EstimationOcp<Unicycle, RangeBearing, 3, 2, 2> {
+        let model = Discretized::new(Unicycle, 0.1, integrator);
+        let mut ocp = EstimationOcp::new(
+            model,
+            RangeBearing::default(),
+            [1000.0, 38.2],
+            [1000.0, 38.2],
+        );
+        let ys = [[1.0, 0.7], [1.1, 0.8], [-1.2, 3.1]];
+        ocp.set_window(&ys, &[[true, true]; 3], &[[0.3, 0.1], [0.4, -0.2]]);
+        ocp.arrival = Some(([0.5, 0.6, 0.1], [10.0, 10.0, 5.0]));
+        ocp.state_bounds = Bounds::free();
+        ocp
+    }
+
+    #[test]
+    fn tracking_derivatives_match_finite_differences() {
+        for integrator in [Integrator::Euler, Integrator::Rk4] {
+            let p = tracking(integrator);
+            check(&p, 0, [0.3, -0.2, 0.4], [0.5, 0.2], [1.5, -2.0, 0.7]);
+            check(&p, 3, [-1.0, 2.0, 3.0], [-0.4, 0.7], [-0.3, 0.2, 4.0]);
+        }
+    }
+
+    #[test]
+    fn estimation_derivatives_match_finite_differences() {
+        for integrator in [Integrator::Euler, Integrator::Rk4] {
+            let p = estimation(integrator);
+            check(&p, 0, [0.6, 0.5, 0.2], [0.3, 0.1], [2.0, -1.0, 0.5]);
+            check(&p, 1, [0.8, 0.7, -0.3], [0.2, -0.1], [0.1, 0.2, 0.3]);
+        }
+    }
+
+    #[test]
+    fn estimation_terminal_derivatives_match_automatic_differentiation() {
+        let p = estimation(Integrator::Euler);
+        let x = [-1.1, 0.05, 0.3];
+        let mut own = CostDerivatives::<3, 2>::default();
+        assert!(p.terminal_cost_derivatives(&x, &mut own));
+        let (value, g, h) = second_order_x(&TerminalCost::<_, 2> { problem: &p }, &x);
+        assert!((own.value - value).abs() < 1e-9);
+        assert!((own.grad_x - g).amax() < 1e-8);
+        assert!((own.hessian.xx - h).amax() < 1e-6);
     }
 }

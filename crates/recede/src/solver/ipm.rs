@@ -551,7 +551,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 let mut cd = CostDerivatives::default();
                 let own_cost = problem.stage_cost_derivatives(k, &x, &u, &mut cd);
                 let mut d = match mode {
-                    HessianMode::Exact => stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1], !own_cost),
+                    HessianMode::Exact => {
+                        stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1], !own_cost)
+                    }
                     HessianMode::GaussNewton => {
                         let mut d = stage_first_order(problem, k, &x, &u, !own_cost);
                         let mut h = StageHessian::default();
@@ -630,7 +632,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     st.cost = cd.value;
                     st.grad_x = cd.grad_x;
                     let mut hg = SMatrix::<f64, NX, NX>::zeros();
-                    st.hxx = if mode == HessianMode::GaussNewton && problem.gauss_newton_terminal(&x, &mut hg) {
+                    st.hxx = if mode == HessianMode::GaussNewton
+                        && problem.gauss_newton_terminal(&x, &mut hg)
+                    {
                         hg
                     } else {
                         cd.hessian.xx
@@ -668,7 +672,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                             st.cost = value;
                             st.grad_x = gx;
                             let mut hg = SMatrix::<f64, NX, NX>::zeros();
-                            st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) { hg } else { h };
+                            st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) {
+                                hg
+                            } else {
+                                h
+                            };
                         }
                     }
                 }

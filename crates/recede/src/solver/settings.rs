@@ -10,7 +10,9 @@ pub enum HessianMode {
     Exact,
     /// Gauss-Newton: the problem's least-squares Hessian of the cost
     /// ([`crate::ocp::Ocp::gauss_newton_stage`]), with the curvature of the dynamics and of
-    /// the path constraints dropped. Positive semidefinite by construction.
+    /// the path constraints dropped. Positive semidefinite by construction, cheaper per
+    /// iteration, but only linearly convergent: good for estimation problems (small
+    /// residuals, small costates), slow for an MPC far from its reference.
     GaussNewton,
 }
 
