@@ -43,22 +43,44 @@ impl<M> Discretized<M> {
     where
         M: Dynamics<NX, NU>,
     {
+        // In-place updates rather than `array::from_fn`: with second-order dual numbers an
+        // element is a few hundred bytes, and every extra move is a memcpy.
         let dt = self.dt;
         match self.integrator {
             Integrator::Euler => {
                 let f = self.model.rhs(x, u);
-                std::array::from_fn(|i| x[i] + f[i] * dt)
+                let mut next = *x;
+                for i in 0..NX {
+                    next[i] += f[i] * dt;
+                }
+                next
             }
             Integrator::Rk4 => {
-                let k1 = self.model.rhs(x, u);
-                let x2: [S; NX] = std::array::from_fn(|i| x[i] + k1[i] * (0.5 * dt));
-                let k2 = self.model.rhs(&x2, u);
-                let x3: [S; NX] = std::array::from_fn(|i| x[i] + k2[i] * (0.5 * dt));
-                let k3 = self.model.rhs(&x3, u);
-                let x4: [S; NX] = std::array::from_fn(|i| x[i] + k3[i] * dt);
-                let k4 = self.model.rhs(&x4, u);
+                let mut acc = self.model.rhs(x, u);
+                let mut stage = *x;
+                for i in 0..NX {
+                    stage[i] += acc[i] * (0.5 * dt);
+                }
+                let k2 = self.model.rhs(&stage, u);
+                stage = *x;
+                for i in 0..NX {
+                    stage[i] += k2[i] * (0.5 * dt);
+                    acc[i] += k2[i] * 2.0;
+                }
+                let k3 = self.model.rhs(&stage, u);
+                stage = *x;
+                for i in 0..NX {
+                    stage[i] += k3[i] * dt;
+                    acc[i] += k3[i] * 2.0;
+                }
+                let k4 = self.model.rhs(&stage, u);
                 let sixth: S = lift(dt / 6.0);
-                std::array::from_fn(|i| x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * sixth)
+                let mut next = *x;
+                for i in 0..NX {
+                    acc[i] += k4[i];
+                    next[i] += acc[i] * sixth;
+                }
+                next
             }
         }
     }

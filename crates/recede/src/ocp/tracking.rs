@@ -29,7 +29,8 @@ pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
     pub state_bounds: Bounds<NX>,
     /// Bounds on every control.
     pub control_bounds: Bounds<NU>,
-    /// Round obstacles on the first two state components, enforced at every stage.
+    /// Round obstacles on the first two state components, enforced at every stage after
+    /// the (fixed) first one.
     pub obstacles: Vec<CircleObstacle>,
     angles: [bool; NX],
 }

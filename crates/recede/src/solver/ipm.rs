@@ -384,6 +384,15 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             } else {
                 stalls = 0;
             }
+            if settings.verbose {
+                eprintln!(
+                    "iter {iteration:3}  error {error:9.2e}  stat {:9.2e}  feas {:9.2e}  comp {:9.2e}  mu {mu:8.1e}  reg {delta:8.1e}  alpha {alpha:8.2e} / {alpha_primal_max:8.2e}  dual {alpha_dual:8.2e}  {}",
+                    res.stationarity,
+                    res.feasibility,
+                    res.complementarity,
+                    if accepted { if f_type { "f" } else { "h" } } else { "rejected" }
+                );
+            }
             self.accept(n, alpha, alpha_dual, mu);
             iteration += 1;
             if stalls >= MAX_STALLS {

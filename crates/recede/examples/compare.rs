@@ -1,0 +1,171 @@
+//! recede side by side with CasADi + IPOPT and CasADi + fatrop, measured in one run.
+//!
+//! ```sh
+//! cargo run --release -p recede --example compare
+//! ```
+//!
+//! Runs the seed closed loop (start `[0.3, 0.2, 0]`, the reference noise sequence, solver
+//! tolerance 1e-8) through recede, then `reference/regenerate.sh --bench` (the same loop in
+//! CasADi with IPOPT and with fatrop, same tolerance), and prints median solve times, whole
+//! loop times and the ratios; then a cold MPC solve against the horizon N. Without the
+//! Python reference (no network to install CasADi) it prints recede's numbers alone.
+
+use recede::scenario::Scenario;
+use recede::sim::closed_loop::build_mpc;
+use recede::sim::noise::NoiseSource;
+use recede::sim::{run, LoopSettings};
+use recede::solver::SolverSettings;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+struct LoopTimes {
+    mpc: f64,
+    mhe: f64,
+    whole: f64,
+    steps: usize,
+}
+
+fn recede_loop(root: &Path, repeats: usize) -> LoopTimes {
+    let mut scenario = Scenario::builtin("seed").expect("built-in seed");
+    scenario.start = [0.3, 0.2, 0.0];
+    let noise_file = root.join("crates/recede/tests/data/reference/closed_loop_seed_noise.csv");
+    let (mut mpc, mut mhe, mut whole) = (Vec::new(), Vec::new(), Vec::new());
+    let mut steps = 0;
+    for _ in 0..repeats {
+        let mut noise = NoiseSource::replay_file(&noise_file).expect("reference noise file");
+        let t = Instant::now();
+        let out = run(&scenario, &mut noise, &LoopSettings::default()).expect("seed run");
+        whole.push(t.elapsed().as_secs_f64());
+        mpc.push(out.summary.mpc_time.median);
+        mhe.push(out.summary.estimator_time.median);
+        steps = out.steps.len();
+    }
+    LoopTimes {
+        mpc: median(mpc),
+        mhe: median(mhe),
+        whole: median(whole),
+        steps,
+    }
+}
+
+fn recede_cold_mpc(n: usize, repeats: usize) -> (f64, usize) {
+    let mut scenario = Scenario::builtin("seed").expect("built-in seed");
+    scenario.mpc.horizon = n;
+    let mut mpc = build_mpc(&scenario, SolverSettings::default()).expect("mpc");
+    let mut times = Vec::new();
+    let mut iterations = 0;
+    for _ in 0..repeats {
+        mpc.reset();
+        let out = mpc.step([0.0, 0.0, 0.0]);
+        assert!(out.info.status.is_converged(), "N = {n}: {:?}", out.info);
+        times.push(out.info.solve_time.as_secs_f64());
+        iterations = out.info.iterations;
+    }
+    (median(times), iterations)
+}
+
+fn python_bench(root: &Path) -> Option<Value> {
+    let script = root.join("reference/regenerate.sh");
+    eprintln!(
+        "running {} --bench (CasADi + IPOPT, CasADi + fatrop) ...",
+        script.display()
+    );
+    let out = Command::new("bash")
+        .arg(&script)
+        .arg("--bench")
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        eprintln!(
+            "the CasADi reference did not run: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        return None;
+    }
+    serde_json::from_slice(&out.stdout).ok()
+}
+
+fn us(s: f64) -> String {
+    if s >= 1e-3 {
+        format!("{:9.3} ms", s * 1e3)
+    } else {
+        format!("{:9.1} us", s * 1e6)
+    }
+}
+
+fn main() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let repeats: usize = std::env::var("REPEATS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(21);
+    let ours = recede_loop(&root, repeats);
+    let reference = python_bench(&root);
+
+    println!(
+        "\nseed closed loop ({} steps), medians over repeated runs, tolerance 1e-8",
+        ours.steps
+    );
+    println!(
+        "{:<18} {:>13} {:>13} {:>13}",
+        "", "MPC solve", "MHE solve", "whole loop"
+    );
+    println!(
+        "{:<18} {} {} {}",
+        "recede",
+        us(ours.mpc),
+        us(ours.mhe),
+        us(ours.whole)
+    );
+    if let Some(r) = &reference {
+        for name in ["ipopt", "fatrop"] {
+            let get = |k: &str| r[name][k].as_f64().unwrap_or(f64::NAN);
+            let (m, h, l) = (get("mpc_median_s"), get("mhe_median_s"), get("loop_s"));
+            println!(
+                "{:<18} {} {} {}",
+                format!("CasADi + {name}"),
+                us(m),
+                us(h),
+                us(l)
+            );
+            println!(
+                "{:<18} {:>12.0}x {:>12.0}x {:>12.0}x",
+                format!("  recede speed-up"),
+                m / ours.mpc,
+                h / ours.mhe,
+                l / ours.whole
+            );
+        }
+    }
+
+    println!("\ncold MPC solve from [0, 0, 0] against the horizon N (medians of 5)");
+    println!(
+        "{:>6} {:>13} {:>6} {:>13} {:>6} {:>9}",
+        "N", "recede", "iter", "IPOPT", "iter", "speed-up"
+    );
+    for n in [10usize, 30, 100, 300, 1000] {
+        let (t, it) = recede_cold_mpc(n, 5);
+        let ip = reference
+            .as_ref()
+            .and_then(|r| r["mpc_vs_n"][n.to_string()]["median_s"].as_f64());
+        let ip_it = reference
+            .as_ref()
+            .and_then(|r| r["mpc_vs_n"][n.to_string()]["iterations"].as_u64());
+        match (ip, ip_it) {
+            (Some(ip), Some(ip_it)) => println!(
+                "{n:>6} {} {it:>6} {} {ip_it:>6} {:>8.0}x",
+                us(t),
+                us(ip),
+                ip / t
+            ),
+            _ => println!("{n:>6} {} {it:>6}", us(t)),
+        }
+    }
+}
