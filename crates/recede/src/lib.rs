@@ -10,6 +10,9 @@
 //! simulation loop ([`sim`]) calls both and emits records for reports.
 
 #![warn(missing_docs)]
+// Index loops over small fixed dimensions mirror the mathematics (and the matrices they
+// index in parallel); iterator chains would hide it.
+#![allow(clippy::needless_range_loop)]
 
 pub mod ekf;
 pub mod mhe;

@@ -206,7 +206,7 @@ fn active_bounds_are_respected_and_met() {
     let (solver, info) = solve(&p, SolverSettings::default());
     assert_eq!(info.status, SolveStatus::Converged);
     let u0 = solver.iterate().control(0)[0];
-    assert!(u0 >= -0.3 - 1e-9 && u0 <= 0.3 + 1e-9);
+    assert!((-0.3 - 1e-9..=0.3 + 1e-9).contains(&u0));
     assert!(
         (u0 + 0.3).abs() < 1e-7,
         "the bound is active at the start: {u0}"

@@ -137,7 +137,11 @@ fn workshop_tracking_and_obstacle_presets_have_their_numbers() {
     assert_eq!((w.start, w.goal), ([0.1, 0.1, 0.0], [1.5, 1.5, 0.0]));
     assert_eq!(w.goal_tolerance, 0.05);
     assert_eq!(w.mpc.state_lower[..2], [-2.0, -2.0]);
-    assert_eq!(w.estimator.state_upper, [2.0, 2.0, FRAC_PI_2]);
+    // The heading is free and the start-up honest (with its arrival cost): with the seed's
+    // +-pi/2 bound and no arrival cost the heading estimate is lost once the robot stops.
+    assert_eq!(w.estimator.state_upper, [2.0, 2.0, f64::INFINITY]);
+    assert_eq!(w.estimator.startup, Startup::Growing);
+    assert_eq!(w.estimator.weighting, Weighting::InverseCovariance);
     assert!(close(w.noise.actuator_std[1], 2.0 * deg) && w.noise.actuator_std[0] == 0.005);
     assert!(close(w.noise.sensor_std[1], 2.0 * deg) && w.noise.sensor_std[0] == 0.1);
 

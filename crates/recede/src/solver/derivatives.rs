@@ -137,10 +137,10 @@ pub(crate) fn stage_first_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize
 /// `l_k + lam' F_k` (or of `lam' F_k`), in three hyper-dual passes that evaluate dynamics
 /// and cost together.
 ///
-/// For stages of up to 12 variables one joint pass over all of them is used (the size is
-/// dispatched at run time to a compile-time dimension, because `NX + NU` cannot be a type
-/// in stable Rust); larger stages use three passes over the (x, x), (u, u) and (x, u)
-/// direction pairs.
+/// Second-order duals over the state directions, over the control directions, and
+/// hyper-duals over the mixed pairs: three evaluations of small number types. (One joint
+/// pass over all `NX + NU` directions was measured slower: its number type is several
+/// hundred bytes, and moving it costs more than the two extra evaluations.)
 pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
     p: &P,
     k: usize,
@@ -149,56 +149,23 @@ pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usiz
     lam_next: &SVector<f64, NX>,
     with_cost: bool,
 ) -> StageDerivatives<NX, NU> {
-    macro_rules! joint {
-        ($($nz:literal)*) => {
-            match NX + NU {
-                $($nz => stage_second_order_joint::<P, NX, NU, $nz>(p, k, x, u, lam_next, with_cost),)*
-                _ => stage_second_order_split(p, k, x, u, lam_next, with_cost),
-            }
-        };
-    }
-    joint!(2 3 4 5 6 7 8 9 10 11 12)
-}
-
-/// [`stage_second_order`] in three hyper-dual passes.
-fn stage_second_order_split<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
-    p: &P,
-    k: usize,
-    x: &[f64; NX],
-    u: &[f64; NU],
-    lam_next: &SVector<f64, NX>,
-    with_cost: bool,
-) -> StageDerivatives<NX, NU> {
     type Hd<const M: usize, const N: usize> = HyperDualSVec64<M, N>;
-    // (x, x)
-    let xd: [Hd<NX, NX>; NX] =
-        std::array::from_fn(|i| Hd::<NX, NX>::from_re(x[i]).derivative1(i).derivative2(i));
+    type D2<const N: usize> = Dual2SVec64<N>;
+    // (x, x): second-order duals over the state directions.
+    let xd: [D2<NX>; NX] = std::array::from_fn(|i| D2::<NX>::from_re(x[i]).derivative(i));
     let uc = constant(u);
     let fxx = p.dynamics(k, &xd, &uc);
-    let lxx = if with_cost {
-        p.stage_cost(k, &xd, &uc)
-    } else {
-        Hd::<NX, NX>::from_re(0.0)
-    };
+    let lxx = if with_cost { p.stage_cost(k, &xd, &uc) } else { D2::<NX>::from_re(0.0) };
     // (u, u)
-    let ud: [Hd<NU, NU>; NU] =
-        std::array::from_fn(|i| Hd::<NU, NU>::from_re(u[i]).derivative1(i).derivative2(i));
+    let ud: [D2<NU>; NU] = std::array::from_fn(|i| D2::<NU>::from_re(u[i]).derivative(i));
     let xc = constant(x);
     let fuu = p.dynamics(k, &xc, &ud);
-    let luu = if with_cost {
-        p.stage_cost(k, &xc, &ud)
-    } else {
-        Hd::<NU, NU>::from_re(0.0)
-    };
-    // (x, u)
+    let luu = if with_cost { p.stage_cost(k, &xc, &ud) } else { D2::<NU>::from_re(0.0) };
+    // (x, u): hyper-dual numbers with state directions on one part, control on the other.
     let xm: [Hd<NX, NU>; NX] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(x[i]).derivative1(i));
     let um: [Hd<NX, NU>; NU] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(u[i]).derivative2(i));
     let fxu = p.dynamics(k, &xm, &um);
-    let lxu = if with_cost {
-        p.stage_cost(k, &xm, &um)
-    } else {
-        Hd::<NX, NU>::from_re(0.0)
-    };
+    let lxu = if with_cost { p.stage_cost(k, &xm, &um) } else { Hd::<NX, NU>::from_re(0.0) };
 
     let mut lag_xx = lxx;
     let mut lag_uu = luu;
@@ -208,18 +175,18 @@ fn stage_second_order_split<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
         a: SMatrix::zeros(),
         b: SMatrix::zeros(),
         cost: lxx.re,
-        gx: lxx.eps1.unwrap_generic(Const::<NX>, U1),
-        gu: luu.eps1.unwrap_generic(Const::<NU>, U1),
+        gx: lxx.v1.unwrap_generic(U1, Const::<NX>).transpose(),
+        gu: luu.v1.unwrap_generic(U1, Const::<NU>).transpose(),
         hxx: SMatrix::zeros(),
         hux: SMatrix::zeros(),
         huu: SMatrix::zeros(),
     };
     for i in 0..NX {
         out.f[i] = fxx[i].re;
-        let rx: SVector<f64, NX> = fxx[i].eps1.unwrap_generic(Const::<NX>, U1);
-        let ru: SVector<f64, NU> = fuu[i].eps1.unwrap_generic(Const::<NU>, U1);
-        out.a.set_row(i, &rx.transpose());
-        out.b.set_row(i, &ru.transpose());
+        let rx: SMatrix<f64, 1, NX> = fxx[i].v1.unwrap_generic(U1, Const::<NX>);
+        let ru: SMatrix<f64, 1, NU> = fuu[i].v1.unwrap_generic(U1, Const::<NU>);
+        out.a.set_row(i, &rx);
+        out.b.set_row(i, &ru);
         let l = lam_next[i];
         if l != 0.0 {
             lag_xx += fxx[i] * l;
@@ -227,64 +194,10 @@ fn stage_second_order_split<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
             lag_xu += fxu[i] * l;
         }
     }
-    out.hxx = lag_xx.eps1eps2.unwrap_generic(Const::<NX>, Const::<NX>);
-    out.huu = lag_uu.eps1eps2.unwrap_generic(Const::<NU>, Const::<NU>);
+    out.hxx = lag_xx.v2.unwrap_generic(Const::<NX>, Const::<NX>);
+    out.huu = lag_uu.v2.unwrap_generic(Const::<NU>, Const::<NU>);
     let hxu: SMatrix<f64, NX, NU> = lag_xu.eps1eps2.unwrap_generic(Const::<NX>, Const::<NU>);
     out.hux = hxu.transpose();
-    out
-}
-
-/// [`stage_second_order`] in a single pass of second-order dual numbers over all `NZ =
-/// NX + NU` stage variables: one evaluation of the model instead of three. Used when
-/// `NZ` is one of the dispatched sizes (see [`stage_second_order`]).
-fn stage_second_order_joint<P: Ocp<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
-    p: &P,
-    k: usize,
-    x: &[f64; NX],
-    u: &[f64; NU],
-    lam_next: &SVector<f64, NX>,
-    with_cost: bool,
-) -> StageDerivatives<NX, NU> {
-    debug_assert_eq!(NX + NU, NZ);
-    type D2<const N: usize> = Dual2SVec64<N>;
-    let xd: [D2<NZ>; NX] = std::array::from_fn(|i| D2::<NZ>::from_re(x[i]).derivative(i));
-    let ud: [D2<NZ>; NU] = std::array::from_fn(|i| D2::<NZ>::from_re(u[i]).derivative(NX + i));
-    let f = p.dynamics(k, &xd, &ud);
-    let mut lag = if with_cost {
-        p.stage_cost(k, &xd, &ud)
-    } else {
-        D2::<NZ>::from_re(0.0)
-    };
-    let cost = lag.re;
-    let grad: SMatrix<f64, 1, NZ> = lag.v1.unwrap_generic(U1, Const::<NZ>);
-    let mut out = StageDerivatives {
-        f: SVector::zeros(),
-        a: SMatrix::zeros(),
-        b: SMatrix::zeros(),
-        cost,
-        gx: SVector::from_fn(|i, _| grad[i]),
-        gu: SVector::from_fn(|i, _| grad[NX + i]),
-        hxx: SMatrix::zeros(),
-        hux: SMatrix::zeros(),
-        huu: SMatrix::zeros(),
-    };
-    for i in 0..NX {
-        out.f[i] = f[i].re;
-        let row: SMatrix<f64, 1, NZ> = f[i].v1.unwrap_generic(U1, Const::<NZ>);
-        for j in 0..NX {
-            out.a[(i, j)] = row[j];
-        }
-        for j in 0..NU {
-            out.b[(i, j)] = row[NX + j];
-        }
-        if lam_next[i] != 0.0 {
-            lag += f[i] * lam_next[i];
-        }
-    }
-    let h: SMatrix<f64, NZ, NZ> = lag.v2.unwrap_generic(Const::<NZ>, Const::<NZ>);
-    out.hxx = SMatrix::from_fn(|i, j| h[(i, j)]);
-    out.hux = SMatrix::from_fn(|i, j| h[(NX + i, j)]);
-    out.huu = SMatrix::from_fn(|i, j| h[(NX + i, NX + j)]);
     out
 }
 
@@ -386,7 +299,7 @@ pub(crate) fn constraint_jacobians<P: Ocp<NX, NU>, const NX: usize, const NU: us
     let xd: [DualSVec64<NX>; NX] =
         std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
     let mut out = [DualSVec64::<NX>::from_re(0.0); MAX_PATH_CONSTRAINTS];
-    let uc: Option<[DualSVec64<NX>; NU]> = u.map(|u| constant(u));
+    let uc: Option<[DualSVec64<NX>; NU]> = u.map(constant);
     p.path_constraints(k, &xd, uc.as_ref(), &mut out[..m]);
     for i in 0..m {
         g[i] = out[i].re;
@@ -423,7 +336,6 @@ mod tests {
     fn check<P: Ocp<3, 2>>(p: &P, k: usize, x: [f64; 3], u: [f64; 2], lam: [f64; 3]) {
         let lam_v = SVector::<f64, 3>::from(lam);
         let joint = stage_second_order(p, k, &x, &u, &lam_v, true);
-        let split = stage_second_order_split(p, k, &x, &u, &lam_v, true);
         let first = stage_first_order(p, k, &x, &u, true);
         let z0 = [x[0], x[1], x[2], u[0], u[1]];
         let h = 1e-6;
@@ -481,10 +393,6 @@ mod tests {
                 assert!(
                     (fd - ad).abs() < 1e-4 * (1.0 + fd.abs()),
                     "H[{i}][{j}]: fd {fd} ad {ad}"
-                );
-                assert!(
-                    (ad_h(i, j, &split) - ad).abs() < 1e-10 * (1.0 + ad.abs()),
-                    "split vs joint H[{i}][{j}]"
                 );
             }
         }
