@@ -155,17 +155,29 @@ pub(crate) fn stage_second_order<P: Ocp<NX, NU>, const NX: usize, const NU: usiz
     let xd: [D2<NX>; NX] = std::array::from_fn(|i| D2::<NX>::from_re(x[i]).derivative(i));
     let uc = constant(u);
     let fxx = p.dynamics(k, &xd, &uc);
-    let lxx = if with_cost { p.stage_cost(k, &xd, &uc) } else { D2::<NX>::from_re(0.0) };
+    let lxx = if with_cost {
+        p.stage_cost(k, &xd, &uc)
+    } else {
+        D2::<NX>::from_re(0.0)
+    };
     // (u, u)
     let ud: [D2<NU>; NU] = std::array::from_fn(|i| D2::<NU>::from_re(u[i]).derivative(i));
     let xc = constant(x);
     let fuu = p.dynamics(k, &xc, &ud);
-    let luu = if with_cost { p.stage_cost(k, &xc, &ud) } else { D2::<NU>::from_re(0.0) };
+    let luu = if with_cost {
+        p.stage_cost(k, &xc, &ud)
+    } else {
+        D2::<NU>::from_re(0.0)
+    };
     // (x, u): hyper-dual numbers with state directions on one part, control on the other.
     let xm: [Hd<NX, NU>; NX] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(x[i]).derivative1(i));
     let um: [Hd<NX, NU>; NU] = std::array::from_fn(|i| Hd::<NX, NU>::from_re(u[i]).derivative2(i));
     let fxu = p.dynamics(k, &xm, &um);
-    let lxu = if with_cost { p.stage_cost(k, &xm, &um) } else { Hd::<NX, NU>::from_re(0.0) };
+    let lxu = if with_cost {
+        p.stage_cost(k, &xm, &um)
+    } else {
+        Hd::<NX, NU>::from_re(0.0)
+    };
 
     let mut lag_xx = lxx;
     let mut lag_uu = luu;
