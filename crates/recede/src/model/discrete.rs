@@ -1,4 +1,5 @@
 use super::{lift, Dynamics, Scalar};
+use nalgebra::{SMatrix, SVector};
 
 /// How continuous dynamics become a discrete map over one sample time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -9,6 +10,23 @@ pub enum Integrator {
     Euler,
     /// Classical fourth-order Runge-Kutta with one step per sample.
     Rk4,
+}
+
+/// Value, Jacobians and weighted Hessian of a discrete map `F(x, u)` at one point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepDerivatives<const NX: usize, const NU: usize> {
+    /// `F(x, u)`.
+    pub f: SVector<f64, NX>,
+    /// `dF/dx`.
+    pub a: SMatrix<f64, NX, NX>,
+    /// `dF/du`.
+    pub b: SMatrix<f64, NX, NU>,
+    /// `sum_i w_i d2 F_i / dx2`.
+    pub hxx: SMatrix<f64, NX, NX>,
+    /// `sum_i w_i d2 F_i / du dx` (control rows, state columns).
+    pub hux: SMatrix<f64, NU, NX>,
+    /// `sum_i w_i d2 F_i / du2`.
+    pub huu: SMatrix<f64, NU, NU>,
 }
 
 /// Continuous dynamics discretised with a sample time and an [`Integrator`]:
@@ -31,6 +49,33 @@ impl<M> Discretized<M> {
             dt,
             integrator,
         }
+    }
+
+    /// The derivatives of the discrete map from the model's hand-written derivatives
+    /// ([`Dynamics::rhs_derivatives`]), for the Euler rule; `None` when the model has none
+    /// or the rule is RK4 (the solver then differentiates [`Discretized::step`]).
+    pub fn step_derivatives<const NX: usize, const NU: usize>(
+        &self,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        w: &[f64; NX],
+    ) -> Option<StepDerivatives<NX, NU>>
+    where
+        M: Dynamics<NX, NU>,
+    {
+        if self.integrator != Integrator::Euler {
+            return None;
+        }
+        let d = self.model.rhs_derivatives(x, u, w)?;
+        let t = self.dt;
+        Some(StepDerivatives {
+            f: SVector::from(*x) + d.f * t,
+            a: SMatrix::identity() + d.fx * t,
+            b: d.fu * t,
+            hxx: d.hxx * t,
+            hux: d.hux * t,
+            huu: d.huu * t,
+        })
     }
 
     /// The discrete map `F(x, u)` over one sample.

@@ -26,10 +26,11 @@ mod range_bearing;
 mod unicycle;
 
 pub use angle::wrap_angle;
-pub use discrete::{Discretized, Integrator};
+pub use discrete::{Discretized, Integrator, StepDerivatives};
 pub use range_bearing::RangeBearing;
 pub use unicycle::Unicycle;
 
+use nalgebra::{SMatrix, SVector};
 use num_dual::DualNum;
 
 /// The number type a model is evaluated with: `f64`, or a dual number over `f64`.
@@ -45,10 +46,38 @@ pub fn lift<S: Scalar>(value: f64) -> S {
     S::from(value)
 }
 
+/// Hand-written derivatives of a right-hand side at one point (see
+/// [`Dynamics::rhs_derivatives`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RhsDerivatives<const NX: usize, const NU: usize> {
+    /// `f(x, u)`.
+    pub f: SVector<f64, NX>,
+    /// `df/dx`.
+    pub fx: SMatrix<f64, NX, NX>,
+    /// `df/du`.
+    pub fu: SMatrix<f64, NX, NU>,
+    /// `sum_i w_i d2 f_i / dx2` for the given weights `w`.
+    pub hxx: SMatrix<f64, NX, NX>,
+    /// `sum_i w_i d2 f_i / du dx` (control rows, state columns).
+    pub hux: SMatrix<f64, NU, NX>,
+    /// `sum_i w_i d2 f_i / du2`.
+    pub huu: SMatrix<f64, NU, NU>,
+}
+
 /// Continuous-time dynamics `xdot = f(x, u)` with `NX` states and `NU` controls.
 pub trait Dynamics<const NX: usize, const NU: usize> {
     /// The right-hand side `f(x, u)`.
     fn rhs<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> [S; NX];
+
+    /// Optional hand-written derivatives: `f`, its Jacobians and the `w`-weighted sum of
+    /// its component Hessians at `(x, u)`. The default, `None`, lets the solver use
+    /// automatic differentiation of [`Dynamics::rhs`], which is what a new model should do;
+    /// a model whose derivatives are short to write out can supply them for speed (the
+    /// built-in unicycle does, and its tests check them against automatic
+    /// differentiation).
+    fn rhs_derivatives(&self, _x: &[f64; NX], _u: &[f64; NU], _w: &[f64; NX]) -> Option<RhsDerivatives<NX, NU>> {
+        None
+    }
 
     /// Which state components are angles (their errors are wrapped to (-pi, pi]).
     fn angle_states(&self) -> [bool; NX] {
@@ -56,10 +85,30 @@ pub trait Dynamics<const NX: usize, const NU: usize> {
     }
 }
 
+/// Hand-written derivatives of a measurement at one state (see
+/// [`Measurement::measure_derivatives`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasurementDerivatives<const NX: usize, const NY: usize> {
+    /// `h(x)`.
+    pub h: [f64; NY],
+    /// The gradient of each output.
+    pub gradient: [SVector<f64, NX>; NY],
+    /// The Hessian of each output.
+    pub hessian: [SMatrix<f64, NX, NX>; NY],
+}
+
 /// A measurement `y = h(x)` with `NY` outputs.
 pub trait Measurement<const NX: usize, const NY: usize> {
     /// The noise-free measurement of state `x`.
     fn measure<S: Scalar>(&self, x: &[S; NX]) -> [S; NY];
+
+    /// Optional hand-written derivatives of every output at `x`. The default, `None`,
+    /// lets the solver differentiate [`Measurement::measure`] automatically; the built-in
+    /// range-bearing sensor supplies them for speed (checked against automatic
+    /// differentiation in its tests).
+    fn measure_derivatives(&self, _x: &[f64; NX]) -> Option<MeasurementDerivatives<NX, NY>> {
+        None
+    }
 
     /// Which outputs are angles (residuals `y - h(x)` are wrapped to (-pi, pi]).
     fn angle_outputs(&self) -> [bool; NY] {

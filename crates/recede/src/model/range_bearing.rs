@@ -1,4 +1,5 @@
-use super::{lift, Measurement, Scalar};
+use super::{lift, Measurement, MeasurementDerivatives, Scalar};
+use nalgebra::{SMatrix, SVector};
 
 /// A range-bearing sensor at the origin: `h(x) = [sqrt(px^2 + py^2), atan2(py, px)]`.
 ///
@@ -39,6 +40,40 @@ impl Measurement<3, 2> for RangeBearing {
         }
     }
 
+    fn measure_derivatives(&self, x: &[f64; 3]) -> Option<MeasurementDerivatives<3, 2>> {
+        let (px, py) = (x[0], x[1]);
+        let r2 = px * px + py * py;
+        let eps = self.min_range;
+        if r2 < eps * eps {
+            let mut hr = SMatrix::<f64, 3, 3>::zeros();
+            hr[(0, 0)] = 1.0 / eps;
+            hr[(1, 1)] = 1.0 / eps;
+            return Some(MeasurementDerivatives {
+                h: [(r2 + eps * eps) * (0.5 / eps), py.atan2(px)],
+                gradient: [SVector::<f64, 3>::new(px / eps, py / eps, 0.0), SVector::zeros()],
+                hessian: [hr, SMatrix::zeros()],
+            });
+        }
+        let r = r2.sqrt();
+        let r3 = r2 * r;
+        let r4 = r2 * r2;
+        let mut hr = SMatrix::<f64, 3, 3>::zeros();
+        hr[(0, 0)] = py * py / r3;
+        hr[(1, 1)] = px * px / r3;
+        hr[(0, 1)] = -px * py / r3;
+        hr[(1, 0)] = hr[(0, 1)];
+        let mut hb = SMatrix::<f64, 3, 3>::zeros();
+        hb[(0, 0)] = 2.0 * px * py / r4;
+        hb[(1, 1)] = -hb[(0, 0)];
+        hb[(0, 1)] = (py * py - px * px) / r4;
+        hb[(1, 0)] = hb[(0, 1)];
+        Some(MeasurementDerivatives {
+            h: [r, py.atan2(px)],
+            gradient: [SVector::<f64, 3>::new(px / r, py / r, 0.0), SVector::<f64, 3>::new(-py / r2, px / r2, 0.0)],
+            hessian: [hr, hb],
+        })
+    }
+
     fn angle_outputs(&self) -> [bool; 2] {
         [false, true]
     }
@@ -77,6 +112,25 @@ mod tests {
         for yi in y {
             let g = yi.eps.unwrap_generic(nalgebra::Const::<3>, nalgebra::U1);
             assert!(g.iter().all(|v| v.is_finite()));
+        }
+    }
+
+    #[test]
+    fn hand_written_derivatives_match_automatic_differentiation() {
+        use num_dual::HyperDualSVec64;
+        let s = RangeBearing::default();
+        for x in [[1.0, 2.0, 0.3], [-1.5, 0.2, -2.0], [-0.3, -0.7, 1.0], [1e-8, -2e-8, 0.0]] {
+            let d = s.measure_derivatives(&x).unwrap();
+            let xd: [HyperDualSVec64<3, 3>; 3] =
+                std::array::from_fn(|i| HyperDualSVec64::<3, 3>::from_re(x[i]).derivative1(i).derivative2(i));
+            let y = s.measure(&xd);
+            for o in 0..2 {
+                assert!((d.h[o] - y[o].re).abs() < 1e-14, "{x:?} output {o}");
+                let g = y[o].eps1.unwrap_generic(nalgebra::Const::<3>, nalgebra::U1);
+                let h = y[o].eps1eps2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
+                assert!((d.gradient[o] - g).amax() < 1e-9 * (1.0 + g.amax()), "{x:?} output {o}");
+                assert!((d.hessian[o] - h).amax() < 1e-9 * (1.0 + h.amax()), "{x:?} output {o}");
+            }
         }
     }
 

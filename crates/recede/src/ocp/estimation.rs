@@ -140,6 +140,9 @@ where
         x: &[f64; NX],
         with_arrival: bool,
     ) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+        if let Some(d) = self.sensor.measure_derivatives(x) {
+            return self.state_cost_from(k, x, with_arrival, &d);
+        }
         type Hd<const N: usize> = HyperDualSVec64<N, N>;
         let xd: [Hd<NX>; NX] =
             std::array::from_fn(|i| Hd::<NX>::from_re(x[i]).derivative1(i).derivative2(i));
@@ -153,6 +156,50 @@ where
             c.eps1eps2
                 .unwrap_generic(nalgebra::Const::<NX>, nalgebra::Const::<NX>),
         )
+    }
+
+    /// The state part of the cost from the sensor's hand-written derivatives:
+    /// `sum_i w_i r_i^2` with `r = y - h(x)` has gradient `-2 sum w_i r_i grad h_i` and
+    /// Hessian `2 sum w_i (grad h_i grad h_i' - r_i hess h_i)`; the arrival cost is
+    /// quadratic.
+    fn state_cost_from(
+        &self,
+        k: usize,
+        x: &[f64; NX],
+        with_arrival: bool,
+        d: &crate::model::MeasurementDerivatives<NX, NY>,
+    ) -> (f64, SVector<f64, NX>, SMatrix<f64, NX, NX>) {
+        let y = &self.measurements[k];
+        let w = self.output_weight(k);
+        let mut value = 0.0;
+        let mut g = SVector::<f64, NX>::zeros();
+        let mut h = SMatrix::<f64, NX, NX>::zeros();
+        for i in 0..NY {
+            if w[i] == 0.0 {
+                continue;
+            }
+            let mut r = y[i] - d.h[i];
+            if self.output_angles[i] {
+                r = wrap_angle(r);
+            }
+            value += w[i] * r * r;
+            g -= d.gradient[i] * (2.0 * w[i] * r);
+            h += (d.gradient[i] * d.gradient[i].transpose() - d.hessian[i] * r) * (2.0 * w[i]);
+        }
+        if with_arrival {
+            if let Some((xbar, p)) = &self.arrival {
+                for i in 0..NX {
+                    let mut e = x[i] - xbar[i];
+                    if self.state_angles[i] {
+                        e = wrap_angle(e);
+                    }
+                    value += p[i] * e * e;
+                    g[i] += 2.0 * p[i] * e;
+                    h[(i, i)] += 2.0 * p[i];
+                }
+            }
+        }
+        (value, g, h)
     }
 
     /// The Gauss-Newton Hessian `2 J' V J` of the measurement cost at stage `k`.
@@ -193,6 +240,23 @@ where
     }
 
     #[inline]
+    fn dynamics_derivatives(
+        &self,
+        _k: usize,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lam: &[f64; NX],
+        out: &mut crate::model::StepDerivatives<NX, NU>,
+    ) -> bool {
+        match self.model.step_derivatives(x, u, lam) {
+            Some(d) => {
+                *out = d;
+                true
+            }
+            None => false,
+        }
+    }
+
     fn stage_cost<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> S {
         let um = &self.controls[k];
         let eu: [S; NU] = std::array::from_fn(|i| lift::<S>(um[i]) - u[i]);

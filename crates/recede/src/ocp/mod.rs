@@ -118,6 +118,20 @@ pub trait Ocp<const NX: usize, const NU: usize> {
     /// The discrete dynamics `x_{k+1} = F_k(x_k, u_k)`.
     fn dynamics<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> [S; NX];
 
+    /// Hand-written derivatives of the dynamics at `(x, u)`: value, Jacobians and the
+    /// `lam`-weighted Hessian. Return `false` (the default) to let the solver use automatic
+    /// differentiation of [`Ocp::dynamics`].
+    fn dynamics_derivatives(
+        &self,
+        _k: usize,
+        _x: &[f64; NX],
+        _u: &[f64; NU],
+        _lam: &[f64; NX],
+        _out: &mut crate::model::StepDerivatives<NX, NU>,
+    ) -> bool {
+        false
+    }
+
     /// The stage cost `l_k(x_k, u_k)`, `k < N`.
     fn stage_cost<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> S;
 

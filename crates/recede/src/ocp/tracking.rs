@@ -95,6 +95,23 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for Trac
     }
 
     #[inline]
+    fn dynamics_derivatives(
+        &self,
+        _k: usize,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        lam: &[f64; NX],
+        out: &mut crate::model::StepDerivatives<NX, NU>,
+    ) -> bool {
+        match self.model.step_derivatives(x, u, lam) {
+            Some(d) => {
+                *out = d;
+                true
+            }
+            None => false,
+        }
+    }
+
     fn stage_cost<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> S {
         let ex = self.state_residual(x, &self.state_ref[k]);
         let ur = &self.control_ref[k];

@@ -408,6 +408,26 @@ mod tests {
                 );
             }
         }
+        // A problem's own dynamics derivatives agree with automatic differentiation.
+        let mut dd = crate::model::StepDerivatives {
+            f: SVector::zeros(),
+            a: SMatrix::zeros(),
+            b: SMatrix::zeros(),
+            hxx: SMatrix::zeros(),
+            hux: SMatrix::zeros(),
+            huu: SMatrix::zeros(),
+        };
+        if p.dynamics_derivatives(k, &x, &u, &lam, &mut dd) {
+            let ad = stage_second_order(p, k, &x, &u, &lam_v, false);
+            assert!((dd.f - ad.f).amax() < 1e-14);
+            assert!((dd.a - ad.a).amax() < 1e-13);
+            assert!((dd.b - ad.b).amax() < 1e-13);
+            assert!((dd.hxx - ad.hxx).amax() < 1e-12, "{} vs {}", dd.hxx, ad.hxx);
+            assert!((dd.hux - ad.hux).amax() < 1e-12, "{} vs {}", dd.hux, ad.hux);
+            assert!((dd.huu - ad.huu).amax() < 1e-12);
+        } else {
+            assert_eq!(dynamics_hook_expected(p), false);
+        }
         // A problem's own cost derivatives agree with automatic differentiation.
         let mut own = CostDerivatives::<3, 2>::default();
         if p.stage_cost_derivatives(k, &x, &u, &mut own) {
@@ -419,6 +439,26 @@ mod tests {
             assert!((own.hessian.ux - ad.hux).amax() < 1e-8 * (1.0 + ad.hux.amax()));
             assert!((own.hessian.uu - ad.huu).amax() < 1e-8 * (1.0 + ad.huu.amax()));
         }
+    }
+
+    /// Whether the problem's model offers hand-written dynamics derivatives (the unicycle
+    /// with the Euler rule does; RK4 uses automatic differentiation).
+    fn dynamics_hook_expected<P: Ocp<3, 2>>(p: &P) -> bool {
+        let mut dd = crate::model::StepDerivatives {
+            f: SVector::zeros(),
+            a: SMatrix::zeros(),
+            b: SMatrix::zeros(),
+            hxx: SMatrix::zeros(),
+            hux: SMatrix::zeros(),
+            huu: SMatrix::zeros(),
+        };
+        p.dynamics_derivatives(0, &[0.0; 3], &[0.0; 2], &[0.0; 3], &mut dd)
+    }
+
+    #[test]
+    fn euler_unicycle_has_hand_written_derivatives_and_rk4_does_not() {
+        assert!(dynamics_hook_expected(&tracking(Integrator::Euler)));
+        assert!(!dynamics_hook_expected(&tracking(Integrator::Rk4)));
     }
 
     fn tracking(integrator: Integrator) -> TrackingOcp<Unicycle, 3, 2> {

@@ -3,12 +3,13 @@
 
 use super::derivatives::{
     constraint_jacobians, second_order, second_order_x, stage_first_order, stage_second_order,
-    ConstraintLagrangian, StageCost, TerminalCost, TerminalLagrangian,
+    ConstraintLagrangian, StageCost, StageDerivatives, TerminalCost, TerminalLagrangian,
 };
 use super::riccati::{backward, forward, StageWork};
 use super::{
     HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus, SolverSettings,
 };
+use crate::model::StepDerivatives;
 use crate::ocp::{CostDerivatives, Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
 use nalgebra::{SMatrix, SVector};
 use std::time::Instant;
@@ -559,7 +560,42 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 let u = self.iterate.control(k);
                 let mut cd = CostDerivatives::default();
                 let own_cost = problem.stage_cost_derivatives(k, &x, &u, &mut cd);
+                let lam_next: [f64; NX] = match mode {
+                    HessianMode::Exact => self.iterate.lam[k + 1].into(),
+                    HessianMode::GaussNewton => [0.0; NX],
+                };
+                let mut dd = StepDerivatives {
+                    f: SVector::zeros(),
+                    a: SMatrix::zeros(),
+                    b: SMatrix::zeros(),
+                    hxx: SMatrix::zeros(),
+                    hux: SMatrix::zeros(),
+                    huu: SMatrix::zeros(),
+                };
+                let own_dynamics = own_cost && problem.dynamics_derivatives(k, &x, &u, &lam_next, &mut dd);
                 let mut d = match mode {
+                    _ if own_dynamics => {
+                        let mut h = StageHessian::default();
+                        let gn = mode == HessianMode::GaussNewton && problem.gauss_newton_stage(k, &x, &u, &mut h);
+                        let (hxx, hux, huu) = if gn {
+                            (h.xx, h.ux, h.uu)
+                        } else if mode == HessianMode::GaussNewton {
+                            (cd.hessian.xx, cd.hessian.ux, cd.hessian.uu)
+                        } else {
+                            (dd.hxx + cd.hessian.xx, dd.hux + cd.hessian.ux, dd.huu + cd.hessian.uu)
+                        };
+                        StageDerivatives {
+                            f: dd.f,
+                            a: dd.a,
+                            b: dd.b,
+                            cost: cd.value,
+                            gx: cd.grad_x,
+                            gu: cd.grad_u,
+                            hxx,
+                            hux,
+                            huu,
+                        }
+                    }
                     HessianMode::Exact => {
                         stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1], !own_cost)
                     }
@@ -583,7 +619,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                         d
                     }
                 };
-                if own_cost {
+                if own_cost && !own_dynamics {
                     d.cost = cd.value;
                     d.gx = cd.grad_x;
                     d.gu = cd.grad_u;
