@@ -88,6 +88,11 @@ pub struct Solver<const NX: usize, const NU: usize> {
     delta_last: f64,
     /// Filter entries `(constraint violation, barrier objective)`.
     filter: Vec<(f64, f64)>,
+    /// `(cost, log-barrier sum, violation)` of the current iterate when known (it was the
+    /// accepted trial point), so the next merit evaluation costs nothing.
+    merit_cache: Option<(f64, f64, f64)>,
+    /// The same quantities of the last trial point.
+    last_trial: (f64, f64, f64),
 }
 
 /// Residual norms and the data the barrier update needs.
@@ -98,6 +103,22 @@ struct Residuals {
     complementarity: f64,
     scale_dual: f64,
     scale_comp: f64,
+    /// Smallest and largest complementarity product, so that `max |c z - mu|` for any
+    /// `mu` is known without another pass.
+    product_min: f64,
+    product_max: f64,
+}
+
+impl Residuals {
+    fn complementarity_at(&self, mu: f64) -> f64 {
+        if self.product_max < self.product_min {
+            0.0
+        } else {
+            (self.product_max - mu)
+                .abs()
+                .max((mu - self.product_min).abs())
+        }
+    }
 }
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
@@ -139,6 +160,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             },
             delta_last: 0.0,
             filter: Vec::with_capacity(256),
+            merit_cache: None,
+            last_trial: (0.0, 0.0, 0.0),
         })
     }
 
@@ -273,6 +296,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut filter_theta_max = f64::NAN;
         let mut filter_theta_min = f64::NAN;
         self.filter.clear();
+        self.merit_cache = None;
         let mut stalls = 0usize;
         let mut last = Residuals {
             stationarity: f64::NAN,
@@ -280,13 +304,15 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             complementarity: f64::NAN,
             scale_dual: 1.0,
             scale_comp: 1.0,
+            product_min: f64::INFINITY,
+            product_max: f64::NEG_INFINITY,
         };
         let mut iteration = 0usize;
         let status = loop {
             if !self.evaluate(problem, n, settings.hessian) {
                 break SolveStatus::NonFinite;
             }
-            let res = self.residuals(n, free, 0.0);
+            let res = self.residuals(n, free);
             last = res;
             let error = (res.stationarity / res.scale_dual)
                 .max(res.feasibility)
@@ -307,7 +333,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             // Monotone barrier update: leave a barrier subproblem once it is solved well enough.
             loop {
-                let comp_mu = self.complementarity(n, mu);
+                let comp_mu = res.complementarity_at(mu);
                 let err_mu = (res.stationarity / res.scale_dual)
                     .max(res.feasibility)
                     .max(comp_mu / res.scale_comp);
@@ -395,9 +421,14 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 );
             }
             self.accept(n, alpha, alpha_dual, mu);
+            if alpha > 0.0 {
+                let (c, log, v) = self.last_trial;
+                self.merit_cache =
+                    (c.is_finite() && log.is_finite() && v.is_finite()).then_some((c, log, v));
+            }
             iteration += 1;
             if stalls >= MAX_STALLS {
-                let res = self.residuals(n, free, 0.0);
+                let res = self.residuals(n, free);
                 last = res;
                 break if res.feasibility > settings.tolerance {
                     SolveStatus::Infeasible
@@ -572,17 +603,23 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     hux: SMatrix::zeros(),
                     huu: SMatrix::zeros(),
                 };
-                let own_dynamics = own_cost && problem.dynamics_derivatives(k, &x, &u, &lam_next, &mut dd);
+                let own_dynamics =
+                    own_cost && problem.dynamics_derivatives(k, &x, &u, &lam_next, &mut dd);
                 let mut d = match mode {
                     _ if own_dynamics => {
                         let mut h = StageHessian::default();
-                        let gn = mode == HessianMode::GaussNewton && problem.gauss_newton_stage(k, &x, &u, &mut h);
+                        let gn = mode == HessianMode::GaussNewton
+                            && problem.gauss_newton_stage(k, &x, &u, &mut h);
                         let (hxx, hux, huu) = if gn {
                             (h.xx, h.ux, h.uu)
                         } else if mode == HessianMode::GaussNewton {
                             (cd.hessian.xx, cd.hessian.ux, cd.hessian.uu)
                         } else {
-                            (dd.hxx + cd.hessian.xx, dd.hux + cd.hessian.ux, dd.huu + cd.hessian.uu)
+                            (
+                                dd.hxx + cd.hessian.xx,
+                                dd.hux + cd.hessian.ux,
+                                dd.huu + cd.hessian.uu,
+                            )
                         };
                         StageDerivatives {
                             f: dd.f,
@@ -750,12 +787,17 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// Infinity norms of the KKT residuals for barrier parameter `mu`, with IPOPT's scaling.
-    fn residuals(&self, n: usize, free: bool, mu: f64) -> Residuals {
+    fn residuals(&self, n: usize, free: bool) -> Residuals {
         let m = self.num_path;
         let it = &self.iterate;
         let mut stat = 0.0_f64;
         let mut feas = 0.0_f64;
-        let mut comp = 0.0_f64;
+        let mut pmin = f64::INFINITY;
+        let mut pmax = f64::NEG_INFINITY;
+        let mut product = |p: f64| {
+            pmin = pmin.min(p);
+            pmax = pmax.max(p);
+        };
         let mut mult_sum = 0.0;
         let mut mult_count = 0usize;
         let mut bound_sum = 0.0;
@@ -776,7 +818,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 rx += self.path.gx[j] * it.z[j];
                 ru += self.path.gu[j] * it.z[j];
                 feas = feas.max((self.path.g[j] + it.s[j]).abs());
-                comp = comp.max((it.s[j] * it.z[j] - mu).abs());
+                product(it.s[j] * it.z[j]);
                 mult_sum += it.z[j].abs();
                 mult_count += 1;
             }
@@ -788,12 +830,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             for i in 0..NX {
                 if st.lo_x[i].is_finite() {
-                    comp = comp.max(((it.x[k][i] - st.lo_x[i]) * it.zl_x[k][i] - mu).abs());
+                    product((it.x[k][i] - st.lo_x[i]) * it.zl_x[k][i]);
                     bound_sum += it.zl_x[k][i];
                     bound_count += 1;
                 }
                 if st.hi_x[i].is_finite() {
-                    comp = comp.max(((st.hi_x[i] - it.x[k][i]) * it.zu_x[k][i] - mu).abs());
+                    product((st.hi_x[i] - it.x[k][i]) * it.zu_x[k][i]);
                     bound_sum += it.zu_x[k][i];
                     bound_count += 1;
                 }
@@ -801,12 +843,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             if k < n {
                 for i in 0..NU {
                     if st.lo_u[i].is_finite() {
-                        comp = comp.max(((it.u[k][i] - st.lo_u[i]) * it.zl_u[k][i] - mu).abs());
+                        product((it.u[k][i] - st.lo_u[i]) * it.zl_u[k][i]);
                         bound_sum += it.zl_u[k][i];
                         bound_count += 1;
                     }
                     if st.hi_u[i].is_finite() {
-                        comp = comp.max(((st.hi_u[i] - it.u[k][i]) * it.zu_u[k][i] - mu).abs());
+                        product((st.hi_u[i] - it.u[k][i]) * it.zu_u[k][i]);
                         bound_sum += it.zu_u[k][i];
                         bound_count += 1;
                     }
@@ -818,41 +860,16 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         Residuals {
             stationarity: stat,
             feasibility: feas,
-            complementarity: comp,
+            complementarity: if pmax < pmin {
+                0.0
+            } else {
+                pmax.abs().max(pmin.abs())
+            },
+            product_min: pmin,
+            product_max: pmax,
             scale_dual: (total / count as f64).max(S_MAX) / S_MAX,
             scale_comp: (bound_sum / bound_count.max(1) as f64).max(S_MAX) / S_MAX,
         }
-    }
-
-    /// The infinity norm of the perturbed complementarity `s z - mu` alone.
-    fn complementarity(&self, n: usize, mu: f64) -> f64 {
-        let it = &self.iterate;
-        let mut comp = 0.0_f64;
-        for k in 0..=n {
-            let st = &self.stages[k];
-            for i in 0..NX {
-                if st.lo_x[i].is_finite() {
-                    comp = comp.max(((it.x[k][i] - st.lo_x[i]) * it.zl_x[k][i] - mu).abs());
-                }
-                if st.hi_x[i].is_finite() {
-                    comp = comp.max(((st.hi_x[i] - it.x[k][i]) * it.zu_x[k][i] - mu).abs());
-                }
-            }
-            if k < n {
-                for i in 0..NU {
-                    if st.lo_u[i].is_finite() {
-                        comp = comp.max(((it.u[k][i] - st.lo_u[i]) * it.zl_u[k][i] - mu).abs());
-                    }
-                    if st.hi_u[i].is_finite() {
-                        comp = comp.max(((st.hi_u[i] - it.u[k][i]) * it.zu_u[k][i] - mu).abs());
-                    }
-                }
-            }
-        }
-        for j in 0..(n + 1) * self.num_path {
-            comp = comp.max((it.s[j] * it.z[j] - mu).abs());
-        }
-        comp
     }
 
     /// Condensed Newton blocks: Hessian plus barrier terms, gradient plus barrier gradient.
@@ -1023,11 +1040,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         (ap, ad)
     }
 
-    /// Barrier terms `-mu sum ln(distance to bounds)` at a primal point.
-    fn barrier(
+    /// The sum of `ln(distance to bounds)` (and of `ln s`) at a primal point: the barrier
+    /// term is `-mu` times it.
+    fn log_barrier(
         &self,
         n: usize,
-        mu: f64,
         x: impl Fn(usize) -> SVector<f64, NX>,
         u: impl Fn(usize) -> SVector<f64, NU>,
         s: &[f64],
@@ -1059,7 +1076,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         for &sj in &s[..(n + 1) * self.num_path] {
             log.push(sj);
         }
-        -mu * log.total()
+        log.total()
     }
 
     /// Barrier objective and l1 constraint violation at the current iterate.
@@ -1077,11 +1094,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         for j in 0..(n + 1) * m {
             viol += (self.path.g[j] + self.iterate.s[j]).abs();
         }
+        if let Some((c, log, v)) = self.merit_cache {
+            return (c - mu * log, v);
+        }
         let it = &self.iterate;
-        (
-            cost + self.barrier(n, mu, |k| it.x[k], |k| it.u[k], &it.s),
-            viol,
-        )
+        let log = self.log_barrier(n, |k| it.x[k], |k| it.u[k], &it.s);
+        (cost - mu * log, viol)
     }
 
     /// Directional derivative of the barrier objective along the step.
@@ -1161,14 +1179,14 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
         }
         let stages = &self.stages;
-        let barrier = self.barrier(
+        let log = self.log_barrier(
             n,
-            mu,
             |k| stages[k].x_trial,
             |k| stages[k].u_trial,
             &self.path.s_trial,
         );
-        let phi = cost + barrier;
+        self.last_trial = (cost, log, viol);
+        let phi = cost - mu * log;
         if phi.is_nan() || viol.is_nan() {
             (f64::INFINITY, f64::INFINITY)
         } else {
