@@ -1,5 +1,8 @@
-//! The `recede` command line.
+//! The `recede` command line: run MPC + MHE scenarios, plan one MPC, show the built-in
+//! scenarios. See `recede --help`.
 
-fn main() {
-    println!("recede");
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    cli::main()
 }

@@ -147,7 +147,6 @@ fn the_mhe_masks_a_bearing_at_zero_range_and_survives_nan_measurements() {
     let mut mhe = Mhe::new(ocp, 5, [0.0, 0.0, 0.0], SolverSettings::default()).unwrap();
     // At the sensor: zero range, a bearing with no value.
     mhe.push_first([0.0, 0.7]);
-    assert_eq!(mhe.problem().masks.len(), 0, "the window is set on solve");
     let mut x = [0.0, 0.0, 0.0];
     for k in 0..8 {
         let u = [0.3, 0.1];
@@ -157,6 +156,10 @@ fn the_mhe_masks_a_bearing_at_zero_range_and_survives_nan_measurements() {
         let out = mhe.solve(None);
         assert!(out.estimate.iter().all(|v| v.is_finite()), "step {k}");
         assert_eq!(out.info.status, SolveStatus::Converged, "step {k}");
+        if k < 5 {
+            // Until the window slides past it, the first measurement's bearing is masked.
+            assert_eq!(mhe.problem().masks[0], [true, false], "step {k}");
+        }
     }
     assert!((mhe.estimate()[0] - x[0]).hypot(mhe.estimate()[1] - x[1]) < 1e-3);
     // A NaN range: the solve reports it and the estimate is the model prediction.
@@ -168,11 +171,14 @@ fn the_mhe_masks_a_bearing_at_zero_range_and_survives_nan_measurements() {
     assert_eq!(out.estimate, MODEL.step(&before, &[0.3, 0.1]));
 }
 
-/// The seed scenario with shorter horizons: quick in a debug build.
+/// The seed scenario with shorter horizons (quick in a debug build) and a goal tolerance
+/// of 2 cm: the seed's 5 mm asks the estimate, not the robot, to settle, and a 10-step MHE
+/// window without an arrival cost lets the heading estimate wander once the robot stops.
 fn quick_seed() -> Scenario {
     let mut s = Scenario::builtin("seed").unwrap();
     s.mpc.horizon = 15;
     s.estimator.horizon = 10;
+    s.goal_tolerance = 0.02;
     s
 }
 
@@ -227,7 +233,8 @@ fn a_start_exactly_at_the_sensor_reaches_the_goal() {
         s.estimator.startup = startup;
         let out = run_ok(&s, 11);
         // The first measurement is at zero range: its bearing carries nothing.
-        assert_eq!(out.steps[0].measurement[0], 0.0);
+        // (The simulated range at the origin is the model's smoothed 5e-7 m, not 0.)
+        assert!(out.steps[0].measurement[0] < 1e-6);
         assert!(
             out.summary.reached_goal,
             "{kind:?} {startup:?}: {}",
@@ -251,7 +258,6 @@ fn a_goal_heading_of_pi_is_reached_from_minus_pi_without_a_turn() {
         // Facing -x, the goal 1.5 m ahead with the heading written the other way round.
         s.start = [3.0, 1.0, -PI];
         s.goal = [1.5, 1.0, PI];
-        s.goal_tolerance = 0.02;
         let out = run_ok(&s, 5);
         assert!(out.summary.reached_goal, "{kind:?}: {}", describe(&out));
         // -pi and pi are the same heading: the robot never turns around.
@@ -281,7 +287,6 @@ fn a_goal_behind_the_sensor_is_reached() {
         // atan(py / px) would put it in front, and the bearing noise wraps around.
         s.start = [0.5, 0.5, PI / 2.0];
         s.goal = [-2.0, 0.0, PI];
-        s.goal_tolerance = 0.02;
         let out = run_ok(&s, 9);
         assert!(out.summary.reached_goal, "{kind:?}: {}", describe(&out));
         assert!(

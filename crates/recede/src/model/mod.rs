@@ -75,7 +75,12 @@ pub trait Dynamics<const NX: usize, const NU: usize> {
     /// a model whose derivatives are short to write out can supply them for speed (the
     /// built-in unicycle does, and its tests check them against automatic
     /// differentiation).
-    fn rhs_derivatives(&self, _x: &[f64; NX], _u: &[f64; NU], _w: &[f64; NX]) -> Option<RhsDerivatives<NX, NU>> {
+    fn rhs_derivatives(
+        &self,
+        _x: &[f64; NX],
+        _u: &[f64; NU],
+        _w: &[f64; NX],
+    ) -> Option<RhsDerivatives<NX, NU>> {
         None
     }
 

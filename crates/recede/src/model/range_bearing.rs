@@ -50,7 +50,10 @@ impl Measurement<3, 2> for RangeBearing {
             hr[(1, 1)] = 1.0 / eps;
             return Some(MeasurementDerivatives {
                 h: [(r2 + eps * eps) * (0.5 / eps), py.atan2(px)],
-                gradient: [SVector::<f64, 3>::new(px / eps, py / eps, 0.0), SVector::zeros()],
+                gradient: [
+                    SVector::<f64, 3>::new(px / eps, py / eps, 0.0),
+                    SVector::zeros(),
+                ],
                 hessian: [hr, SMatrix::zeros()],
             });
         }
@@ -69,7 +72,10 @@ impl Measurement<3, 2> for RangeBearing {
         hb[(1, 0)] = hb[(0, 1)];
         Some(MeasurementDerivatives {
             h: [r, py.atan2(px)],
-            gradient: [SVector::<f64, 3>::new(px / r, py / r, 0.0), SVector::<f64, 3>::new(-py / r2, px / r2, 0.0)],
+            gradient: [
+                SVector::<f64, 3>::new(px / r, py / r, 0.0),
+                SVector::<f64, 3>::new(-py / r2, px / r2, 0.0),
+            ],
             hessian: [hr, hb],
         })
     }
@@ -119,17 +125,33 @@ mod tests {
     fn hand_written_derivatives_match_automatic_differentiation() {
         use num_dual::HyperDualSVec64;
         let s = RangeBearing::default();
-        for x in [[1.0, 2.0, 0.3], [-1.5, 0.2, -2.0], [-0.3, -0.7, 1.0], [1e-8, -2e-8, 0.0]] {
+        for x in [
+            [1.0, 2.0, 0.3],
+            [-1.5, 0.2, -2.0],
+            [-0.3, -0.7, 1.0],
+            [1e-8, -2e-8, 0.0],
+        ] {
             let d = s.measure_derivatives(&x).unwrap();
-            let xd: [HyperDualSVec64<3, 3>; 3] =
-                std::array::from_fn(|i| HyperDualSVec64::<3, 3>::from_re(x[i]).derivative1(i).derivative2(i));
+            let xd: [HyperDualSVec64<3, 3>; 3] = std::array::from_fn(|i| {
+                HyperDualSVec64::<3, 3>::from_re(x[i])
+                    .derivative1(i)
+                    .derivative2(i)
+            });
             let y = s.measure(&xd);
             for o in 0..2 {
                 assert!((d.h[o] - y[o].re).abs() < 1e-14, "{x:?} output {o}");
                 let g = y[o].eps1.unwrap_generic(nalgebra::Const::<3>, nalgebra::U1);
-                let h = y[o].eps1eps2.unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
-                assert!((d.gradient[o] - g).amax() < 1e-9 * (1.0 + g.amax()), "{x:?} output {o}");
-                assert!((d.hessian[o] - h).amax() < 1e-9 * (1.0 + h.amax()), "{x:?} output {o}");
+                let h = y[o]
+                    .eps1eps2
+                    .unwrap_generic(nalgebra::Const::<3>, nalgebra::Const::<3>);
+                assert!(
+                    (d.gradient[o] - g).amax() < 1e-9 * (1.0 + g.amax()),
+                    "{x:?} output {o}"
+                );
+                assert!(
+                    (d.hessian[o] - h).amax() < 1e-9 * (1.0 + h.amax()),
+                    "{x:?} output {o}"
+                );
             }
         }
     }

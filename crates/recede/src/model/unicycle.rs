@@ -13,7 +13,12 @@ impl Dynamics<3, 2> for Unicycle {
         [u[0] * cos, u[0] * sin, u[1]]
     }
 
-    fn rhs_derivatives(&self, x: &[f64; 3], u: &[f64; 2], w: &[f64; 3]) -> Option<RhsDerivatives<3, 2>> {
+    fn rhs_derivatives(
+        &self,
+        x: &[f64; 3],
+        u: &[f64; 2],
+        w: &[f64; 3],
+    ) -> Option<RhsDerivatives<3, 2>> {
         let (s, c) = x[2].sin_cos();
         let v = u[0];
         let mut fx = SMatrix::<f64, 3, 3>::zeros();

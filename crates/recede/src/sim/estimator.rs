@@ -1,7 +1,7 @@
 //! The estimator interface of the closed loop, and its MHE implementation.
 
 use crate::mhe::Mhe;
-use crate::model::{wrap_angle, Discretized, Measurement, RangeBearing, Unicycle};
+use crate::model::{wrap_angle, Discretized, RangeBearing, Unicycle};
 use crate::ocp::EstimationOcp;
 use crate::scenario::{Scenario, Startup};
 use crate::solver::{SettingsError, SolveStatus, SolverSettings};
@@ -143,9 +143,10 @@ impl StateEstimator for MheEstimator {
     }
 }
 
-/// The range-bearing measurement of `x` (noise-free).
+/// The range-bearing measurement of `x` (noise-free), as the simulated sensor produces it:
+/// the exact range (the model's smoothing near zero range is a solver guard, not physics).
 pub fn measure(x: &[f64; 3]) -> [f64; 2] {
-    RangeBearing::default().measure(x)
+    [x[0].hypot(x[1]), x[1].atan2(x[0])]
 }
 
 /// The planar distance and wrapped heading difference between two states, as one norm.

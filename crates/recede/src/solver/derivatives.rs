@@ -426,7 +426,7 @@ mod tests {
             assert!((dd.hux - ad.hux).amax() < 1e-12, "{} vs {}", dd.hux, ad.hux);
             assert!((dd.huu - ad.huu).amax() < 1e-12);
         } else {
-            assert_eq!(dynamics_hook_expected(p), false);
+            assert!(!dynamics_hook_expected(p));
         }
         // A problem's own cost derivatives agree with automatic differentiation.
         let mut own = CostDerivatives::<3, 2>::default();

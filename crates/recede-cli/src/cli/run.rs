@@ -1,0 +1,332 @@
+//! `recede run`: one closed-loop run, its summary table and its run folder.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::Args;
+use recede::scenario::{ReferenceKind, Scenario, DEFAULT_SCENARIO};
+use recede::sim::noise::{self, NoiseSource};
+use recede::sim::record::{RunSummary, StepRecord};
+use recede::sim::{self, LoopSettings, RunOutput, SimError};
+use recede_cli::report::{self, ReportContext};
+
+use super::error::CliError;
+use super::output::{self, NoiseOrigin, SummaryFile, Timing};
+use super::run_folder::{Destination, Staged};
+use super::source::{self, LoadedScenario, Origin};
+use super::table::{self, TableContext};
+
+/// The seed used when `--seed` is not given.
+pub const DEFAULT_SEED: u64 = 0;
+
+/// Arguments of `recede run`.
+#[derive(Debug, Args)]
+#[command(after_long_help = RUN_AFTER_HELP)]
+pub struct RunArgs {
+    /// Scenario to run: a built-in name (`recede scenario list`) or a TOML file.
+    ///
+    /// A built-in name wins over a file of the same name: write ./NAME for the file.
+    #[arg(short, long, value_name = "NAME|FILE", default_value = DEFAULT_SCENARIO)]
+    pub scenario: String,
+
+    /// Seed of the actuator and sensor noise streams [default: 0].
+    ///
+    /// The same scenario and seed give the same run, bit for bit, on the same build.
+    #[arg(
+        long,
+        value_name = "N",
+        conflicts_with = "noise",
+        allow_hyphen_values = true
+    )]
+    pub seed: Option<u64>,
+
+    /// Replay the noise recorded in FILE instead of drawing it from a seed.
+    ///
+    /// FILE is a run folder's noise.csv (header `step,dv,domega,dr,dalpha`).
+    #[arg(long, value_name = "FILE")]
+    pub noise: Option<PathBuf>,
+
+    /// Run folder to write [default: runs/<scenario>-seed<N>].
+    ///
+    /// With --noise the default is runs/<scenario>-replay-<file stem>.
+    #[arg(short, long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+
+    /// Replace the run folder if it exists.
+    ///
+    /// Only an empty folder or an earlier run folder (one with a summary.json) is ever
+    /// replaced, and only once the new run is complete.
+    #[arg(long)]
+    pub force: bool,
+
+    /// Do not draw the figures, the animation and index.html (much faster).
+    #[arg(long)]
+    pub no_plots: bool,
+
+    /// Leave the wall-clock solve times out of steps.csv and summary.json.
+    ///
+    /// The columns and fields stay, empty or null, so that steps.csv and summary.json
+    /// are byte-identical for the same scenario and seed.
+    #[arg(long)]
+    pub no_timing: bool,
+}
+
+const RUN_AFTER_HELP: &str = "\
+The run folder holds:
+  steps.csv      one row per control step: time, ground truth, estimate, reference, clean and
+                 noisy measurement, commanded and applied control, MPC and MHE status,
+                 iterations and fallback, and (last two columns) their solve times in µs
+  summary.json   scenario, seed, recede version, the run summary, final truth and estimate
+  noise.csv      the noise drawn at every step, to replay with --noise
+  scenario.toml  the scenario as given (run it again with --scenario FILE)
+  *.png, *.svg   figures: sensor, states, path, controls, solve_times
+  animation.gif  the robot, its path and the MPC's predicted horizon, step by step
+  index.html     one page with the summary, every figure and the animation
+
+Everything is written to a hidden folder next to DIR first and renamed to DIR at the end: a
+run that fails leaves nothing under DIR. Exit codes: 0 done (whether or not the goal was
+reached), 2 bad input (scenario, option, noise file, existing DIR), 1 failure.
+
+Examples:
+  recede run
+  recede run --scenario tracking --seed 7 --no-plots
+  recede scenario show seed > mine.toml && recede run --scenario mine.toml --out runs/mine
+  recede run --noise runs/seed-seed0/noise.csv --out runs/replay";
+
+/// Runs `recede run`.
+pub fn execute(args: &RunArgs) -> Result<(), CliError> {
+    // Every input is checked before anything runs or is written.
+    let loaded = source::load(&args.scenario)?;
+    let scenario = &loaded.scenario;
+    let (mut noise_source, origin) = match &args.noise {
+        Some(path) => {
+            let replay = NoiseSource::replay_file(path)
+                .map_err(|e| CliError::bad_input(format!("--noise: {e}")))?;
+            let file = path.display().to_string();
+            (replay, NoiseOrigin::Replay { file })
+        }
+        None => {
+            let seed = args.seed.unwrap_or(DEFAULT_SEED);
+            let gaussian = scenario
+                .noise_source(seed)
+                .map_err(|e| CliError::bad_input(format!("noise: {e}")))?;
+            (gaussian, NoiseOrigin::Gaussian { seed })
+        }
+    };
+    let out = match &args.out {
+        Some(dir) => dir.clone(),
+        None => default_folder(&scenario.name, &origin),
+    };
+    let destination = Destination::check(&out, args.force)?;
+
+    let progress = Progress::new();
+    progress.say(&format!("running {} ...", scenario.name));
+    let started = Instant::now();
+    let result = sim::run(scenario, &mut noise_source, &LoopSettings::default());
+    let loop_s = started.elapsed().as_secs_f64();
+    let output = result.map_err(|e| {
+        progress.clear();
+        sim_error(e, &origin)
+    })?;
+
+    if !args.no_plots {
+        progress.say("drawing figures and animation ...");
+    }
+    let timing = (!args.no_timing).then_some(Timing { loop_s });
+    let written = write_folder(&destination, &loaded, &origin, &output, timing, args);
+    progress.clear();
+    let folder = written?;
+
+    let noise_text = match &origin {
+        NoiseOrigin::Gaussian { seed } => format!("seed {seed}"),
+        NoiseOrigin::Replay { file } => format!("noise replayed from {file}"),
+    };
+    let ctx = TableContext {
+        scenario: &scenario.name,
+        origin: loaded.origin.to_string(),
+        noise: noise_text,
+        dt: scenario.dt,
+        goal_tolerance: scenario.goal_tolerance,
+        loop_s,
+    };
+    let mut text = table::summary_table(&ctx, &output.summary);
+    text.push_str(&format!("\nrun folder: {}", folder.display()));
+    if !args.no_plots {
+        text.push_str(&format!(
+            " (figures and animation: {})",
+            folder.join(report::PAGE_FILE).display()
+        ));
+    }
+    text.push('\n');
+    super::print(&text)
+}
+
+/// `runs/<name>-seed<N>`, or `runs/<name>-replay-<file stem>` for a replay.
+pub fn default_folder(name: &str, origin: &NoiseOrigin) -> PathBuf {
+    let leaf = match origin {
+        NoiseOrigin::Gaussian { seed } => format!("{name}-seed{seed}"),
+        NoiseOrigin::Replay { file } => {
+            let stem = Path::new(file)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let stem: String = stem
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || matches!(c, '-' | '_') {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            format!("{name}-replay-{stem}")
+        }
+    };
+    Path::new("runs").join(leaf)
+}
+
+fn sim_error(e: SimError, origin: &NoiseOrigin) -> CliError {
+    match (e, origin) {
+        (SimError::Noise(n), NoiseOrigin::Replay { file }) => {
+            CliError::bad_input(format!("--noise: {file}: {n}"))
+        }
+        (SimError::Noise(n), NoiseOrigin::Gaussian { .. }) => {
+            CliError::bad_input(format!("noise: {n}"))
+        }
+        (e @ SimError::Estimator(_), _) => CliError::bad_input(e.to_string()),
+        (e @ SimError::Settings(_), _) => CliError::failure(e.to_string()),
+    }
+}
+
+fn write_folder(
+    destination: &Destination,
+    loaded: &LoadedScenario,
+    origin: &NoiseOrigin,
+    output: &RunOutput,
+    timing: Option<Timing>,
+    args: &RunArgs,
+) -> Result<PathBuf, CliError> {
+    let scenario = &loaded.scenario;
+    let staged = destination.stage()?;
+    staged.write(
+        "steps.csv",
+        output::steps_csv(&output.steps, timing.is_some()),
+    )?;
+    staged.write("noise.csv", noise::to_csv_string(&output.noise))?;
+    staged.write("scenario.toml", &loaded.text)?;
+    if !args.no_plots {
+        let ctx = report_context(loaded, origin, output);
+        write_figures(&staged, &ctx, &output.steps, &output.summary)?;
+    }
+    let summary = SummaryFile::new(
+        scenario,
+        loaded.origin.to_string(),
+        origin.clone(),
+        output,
+        timing,
+    );
+    let json = summary
+        .to_json()
+        .map_err(|e| CliError::failure(format!("cannot write summary.json: {e}")))?;
+    staged.write("summary.json", json)?;
+    staged.commit()
+}
+
+/// Draws the figures, the animation and index.html into the staging folder.
+fn write_figures(
+    staged: &Staged,
+    ctx: &ReportContext,
+    steps: &[StepRecord],
+    summary: &RunSummary,
+) -> Result<(), CliError> {
+    report::write_report(&staged.dir, ctx, steps, summary)
+        .map(|_| ())
+        .map_err(|e| CliError::failure(format!("report: {e}")))
+}
+
+/// What the report needs from the scenario.
+fn report_context(
+    loaded: &LoadedScenario,
+    origin: &NoiseOrigin,
+    output: &RunOutput,
+) -> ReportContext {
+    let s: &Scenario = &loaded.scenario;
+    let reference_path = if s.reference.kind == ReferenceKind::Line {
+        let n = output.steps.len().max(1) + s.mpc.horizon;
+        (0..=n)
+            .map(|k| {
+                let r = s.reference_at(k as f64 * s.dt).0;
+                [r[0], r[1]]
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let noise = match origin {
+        NoiseOrigin::Gaussian { seed } => format!("Gaussian, seed {seed}"),
+        NoiseOrigin::Replay { file } => format!("replayed from {file}"),
+    };
+    let source = match &loaded.origin {
+        Origin::Builtin(name) => format!("built-in {name}"),
+        Origin::File(p) => p.display().to_string(),
+    };
+    ReportContext {
+        scenario_name: s.name.clone(),
+        dt: s.dt,
+        goal: s.goal,
+        robot_diameter: s.robot_diameter,
+        obstacles: s
+            .obstacles
+            .iter()
+            .map(|o| report::Obstacle {
+                x: o.x,
+                y: o.y,
+                diameter: o.diameter,
+            })
+            .collect(),
+        reference_path,
+        control_lower: s.mpc.control_lower,
+        control_upper: s.mpc.control_upper,
+        scenario_toml: loaded.text.clone(),
+        summary_rows: vec![
+            ("scenario source".into(), source),
+            ("noise".into(), noise),
+            (
+                "integrator".into(),
+                format!("{:?}", s.integrator).to_lowercase(),
+            ),
+            (
+                "horizons".into(),
+                format!("MPC N = {}, MHE N = {}", s.mpc.horizon, s.estimator.horizon),
+            ),
+            ("recede version".into(), env!("CARGO_PKG_VERSION").into()),
+        ],
+    }
+}
+
+/// A one-line status on stderr, only when both stdout and stderr are terminals.
+struct Progress {
+    on: bool,
+}
+
+impl Progress {
+    fn new() -> Self {
+        Self {
+            on: std::io::stdout().is_terminal() && std::io::stderr().is_terminal(),
+        }
+    }
+
+    fn say(&self, text: &str) {
+        if self.on {
+            eprint!("\r\x1b[2K{text}");
+        }
+    }
+
+    fn clear(&self) {
+        if self.on {
+            eprint!("\r\x1b[2K");
+        }
+    }
+}
