@@ -193,7 +193,7 @@ where
         }
         self.dropped = 0;
         let info = self.solver.solve(&self.problem);
-        if info.status.is_converged() {
+        if info.status.is_usable() {
             self.estimate = self.solver.iterate().state(n);
             self.solved = true;
             MheStep {

@@ -101,7 +101,7 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Mpc<M, NX, NU> {
             self.started = true;
         }
         let info = self.solver.solve(&self.problem);
-        if info.status.is_converged() {
+        if info.status.is_usable() {
             self.last_good.clone_from(self.solver.iterate());
             self.has_good = true;
             self.steps_since_good = 0;

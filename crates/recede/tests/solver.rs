@@ -405,3 +405,20 @@ fn invalid_settings_are_errors() {
     assert!(Solver::<2, 1>::new(0, 0, SolverSettings::default()).is_err());
     assert!(Solver::<2, 1>::new(5, 17, SolverSettings::default()).is_err());
 }
+
+#[test]
+fn a_tolerance_below_floating_point_precision_ends_acceptable() {
+    let mut p = DoubleIntegrator::new(30, [1.0, 0.0]);
+    p.u_bounds = Bounds::new([-0.3], [0.3]);
+    let settings = SolverSettings {
+        tolerance: 1e-18,
+        ..SolverSettings::default()
+    };
+    let (_, info) = solve(&p, settings);
+    assert_eq!(info.status, SolveStatus::Acceptable, "{info:?}");
+    assert!(info.status.is_usable() && !info.status.is_converged());
+    assert!(
+        info.kkt.stationarity < 1e-9 && info.kkt.complementarity < 1e-9,
+        "{info:?}"
+    );
+}

@@ -430,7 +430,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             if stalls >= MAX_STALLS {
                 let res = self.residuals(n, free);
                 last = res;
-                break if res.feasibility > settings.tolerance {
+                let error = (res.stationarity / res.scale_dual)
+                    .max(res.feasibility)
+                    .max(res.complementarity / res.scale_comp);
+                break if error <= settings.acceptable_tolerance {
+                    SolveStatus::Acceptable
+                } else if res.feasibility > settings.tolerance {
                     SolveStatus::Infeasible
                 } else {
                     SolveStatus::Stalled

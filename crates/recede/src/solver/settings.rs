@@ -23,6 +23,9 @@ pub struct SolverSettings {
     /// Tolerance on the scaled KKT error (stationarity, constraint violation,
     /// complementarity). Default `1e-8`.
     pub tolerance: f64,
+    /// When progress stops at the floating-point floor (tiny or rejected steps), a scaled
+    /// KKT error below this still counts as a usable, "acceptable" solution. Default `1e-6`.
+    pub acceptable_tolerance: f64,
     /// Maximum interior-point iterations per solve. Default `200`.
     pub max_iterations: usize,
     /// Optional wall-clock budget per solve. Default `None`.
@@ -51,6 +54,7 @@ impl Default for SolverSettings {
     fn default() -> Self {
         Self {
             tolerance: 1e-8,
+            acceptable_tolerance: 1e-6,
             max_iterations: 200,
             time_limit: None,
             hessian: HessianMode::Exact,
@@ -88,6 +92,16 @@ impl SolverSettings {
             }
         };
         positive("tolerance", self.tolerance)?;
+        positive("acceptable_tolerance", self.acceptable_tolerance)?;
+        if self.acceptable_tolerance < self.tolerance {
+            return Err(SettingsError {
+                field: "acceptable_tolerance",
+                reason: format!(
+                    "must not be below tolerance ({}), got {}",
+                    self.tolerance, self.acceptable_tolerance
+                ),
+            });
+        }
         positive("mu_init", self.mu_init)?;
         positive("warm_mu_init", self.warm_mu_init)?;
         positive("bound_push", self.bound_push)?;

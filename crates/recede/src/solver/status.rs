@@ -6,6 +6,10 @@ use std::time::Duration;
 pub enum SolveStatus {
     /// The scaled KKT error is below the tolerance.
     Converged,
+    /// The iterates stopped making progress at the limit of floating-point precision with
+    /// the scaled KKT error below the acceptable tolerance (IPOPT's "solved to acceptable
+    /// level"): usable, but not to the requested tolerance.
+    Acceptable,
     /// The iteration limit was reached first.
     MaxIterations,
     /// The time budget ran out first.
@@ -24,15 +28,21 @@ pub enum SolveStatus {
 }
 
 impl SolveStatus {
-    /// Whether the result can be used as an optimum.
+    /// Whether the result met the requested tolerance.
     pub fn is_converged(self) -> bool {
         self == SolveStatus::Converged
+    }
+
+    /// Whether the result can be used as an optimum: converged, or acceptable.
+    pub fn is_usable(self) -> bool {
+        matches!(self, SolveStatus::Converged | SolveStatus::Acceptable)
     }
 
     /// A short snake-case name, as written to CSV and JSON files.
     pub fn as_str(self) -> &'static str {
         match self {
             SolveStatus::Converged => "converged",
+            SolveStatus::Acceptable => "acceptable",
             SolveStatus::MaxIterations => "max_iterations",
             SolveStatus::TimeLimit => "time_limit",
             SolveStatus::Infeasible => "infeasible",
