@@ -91,7 +91,7 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
     let states = mpc.predicted_states();
     let controls = mpc.planned_controls();
     let info = step.info;
-    let converged = info.status.is_converged();
+    let converged = info.status.is_usable();
 
     let text = if args.json {
         let doc = PlanJson {
