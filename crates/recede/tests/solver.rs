@@ -422,3 +422,74 @@ fn a_tolerance_below_floating_point_precision_ends_acceptable() {
         "{info:?}"
     );
 }
+
+/// Noise pushed the robot 3 mm into the keep-out circle of an obstacle (a state from the
+/// obstacle scenario's closed loop). With hard constraints the interior point gets stuck
+/// and the MPC would fall back; the elastic constraints return the least-violating plan
+/// (about 3 mm deep at the next node, as deep as the robot already is, whatever the
+/// penalty: no plan does better),
+/// which is out of the circle a few steps later.
+#[test]
+fn elastic_path_constraints_recover_from_a_start_inside_an_obstacle() {
+    use recede::ocp::CircleObstacle;
+    let model = Discretized::new(Unicycle, 0.2, Integrator::Euler);
+    let mut ocp = TrackingOcp::new(
+        model,
+        14,
+        [1.5, 1.5, 0.0],
+        [0.0, 0.0],
+        [1.0, 5.0, 0.1],
+        [0.5, 0.05],
+    );
+    ocp.state_bounds = Bounds::new([-2.0, -2.0, f64::NEG_INFINITY], [2.0, 2.0, f64::INFINITY]);
+    ocp.control_bounds = Bounds::new(
+        [-0.6, -std::f64::consts::FRAC_PI_4],
+        [0.6, std::f64::consts::FRAC_PI_4],
+    );
+    let obstacle = CircleObstacle {
+        x: 0.5,
+        y: 0.5,
+        clearance: 0.3,
+    };
+    ocp.obstacles = vec![obstacle];
+    ocp.initial_state = [0.6709594608282072, 0.2574099228789783, 0.7894464129774083];
+    assert!(obstacle.distance(ocp.initial_state[0], ocp.initial_state[1]) < 0.0);
+
+    let solve_with = |penalty: f64| {
+        let settings = SolverSettings {
+            path_penalty: penalty,
+            ..SolverSettings::default()
+        };
+        let mut solver = Solver::<3, 2>::new(14, 1, settings).unwrap();
+        solver.initialize_constant(&ocp, ocp.initial_state, [0.0; 2]);
+        let info = solver.solve(&ocp);
+        (solver, info)
+    };
+    let (_, hard) = solve_with(f64::INFINITY);
+    assert!(!hard.status.is_usable(), "hard constraints: {hard:?}");
+
+    let initial_violation = obstacle.constraint(ocp.initial_state[0], ocp.initial_state[1]);
+    let mut violations = Vec::new();
+    for penalty in [1e4, 1e6] {
+        let (solver, soft) = solve_with(penalty);
+        assert_eq!(soft.status, SolveStatus::Converged, "{soft:?}");
+        // No control moves the next node out (the heading is fixed for one step): it stays
+        // about as deep as the robot already is.
+        assert!(
+            soft.kkt.path_violation < 1.02 * initial_violation,
+            "{soft:?}"
+        );
+        violations.push(soft.kkt.path_violation);
+        for (k, x) in solver.iterate().states().enumerate().skip(3) {
+            assert!(
+                obstacle.distance(x[0], x[1]) > -1e-6,
+                "x[{k}] = {x:?} inside the keep-out circle"
+            );
+        }
+    }
+    // An exact penalty: the violation is the least possible one, not a price paid.
+    assert!(
+        (violations[0] - violations[1]).abs() < 1e-9,
+        "{violations:?}"
+    );
+}

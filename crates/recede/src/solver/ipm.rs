@@ -60,6 +60,21 @@ impl LogSum {
     }
 }
 
+/// The condensing terms of one (elastic) path constraint `g + s - e = 0` with
+/// multiplier `z`, `s z = mu`, `e (rho - z) = mu`: the weight `Sigma = 1 / (s/z + e/(rho-z))`
+/// and the corrected residual `g + mu/z - mu/(rho - z)`, so that the multiplier step is
+/// `dz = Sigma (G dw + corrected)`. With `rho` infinite (hard) they reduce to `z/s` and
+/// `g + mu/z`.
+#[inline]
+fn elastic_terms(g: f64, s: f64, e: f64, z: f64, rho: f64, mu: f64) -> (f64, f64) {
+    if rho.is_finite() {
+        let rz = rho - z;
+        (1.0 / (s / z + e / rz), g + mu / z - mu / rz)
+    } else {
+        (z / s, g + mu / z)
+    }
+}
+
 /// Path-constraint data for all stages, `num_path` entries per stage.
 #[derive(Debug, Clone)]
 struct PathWork<const NX: usize, const NU: usize> {
@@ -68,7 +83,9 @@ struct PathWork<const NX: usize, const NU: usize> {
     gu: Vec<SVector<f64, NU>>,
     ds: Vec<f64>,
     dz: Vec<f64>,
+    de: Vec<f64>,
     s_trial: Vec<f64>,
+    e_trial: Vec<f64>,
 }
 
 /// The multiple-shooting interior-point solver for problems with `NX` states and `NU`
@@ -157,6 +174,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 ds: vec![0.0; n * num_path],
                 dz: vec![0.0; n * num_path],
                 s_trial: vec![0.0; n * num_path],
+                de: vec![0.0; n * num_path],
+                e_trial: vec![0.0; n * num_path],
             },
             delta_last: 0.0,
             filter: Vec::with_capacity(256),
@@ -448,6 +467,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             stationarity: last.stationarity,
             feasibility: last.feasibility,
             complementarity: last.complementarity,
+            path_violation: self.iterate.e[..(n + 1) * self.num_path]
+                .iter()
+                .fold(0.0, |a: f64, &b| a.max(b)),
         };
         info.objective = self.objective(problem);
         self.iterate.has_duals = status != SolveStatus::NonFinite;
@@ -560,6 +582,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         if m == 0 {
             return;
         }
+        let rho = self.settings.path_penalty;
+        let elastic = rho.is_finite();
         let mut g = [0.0; MAX_PATH_CONSTRAINTS];
         for k in 0..=n {
             let x = self.iterate.state(k);
@@ -571,12 +595,20 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             for i in 0..m {
                 let j = k * m + i;
                 let s_needed = (-g[i]).max(push * g[i].abs().max(1.0));
-                if !warm || !self.iterate.s[j].is_finite() || self.iterate.s[j] <= 0.0 {
-                    self.iterate.s[j] = if s_needed.is_finite() { s_needed } else { 1.0 };
-                    self.iterate.z[j] = 1.0;
+                let it = &mut self.iterate;
+                if !warm || !it.s[j].is_finite() || it.s[j] <= 0.0 {
+                    it.s[j] = if s_needed.is_finite() { s_needed } else { 1.0 };
+                    it.z[j] = 1.0_f64.min(0.5 * rho);
+                    // The elastic slack takes up what the constraint violates now.
+                    it.e[j] = if elastic {
+                        (g[i] + it.s[j]).max(push)
+                    } else {
+                        0.0
+                    };
                 } else {
-                    self.iterate.s[j] = self.iterate.s[j].max(push.min(s_needed));
-                    self.iterate.z[j] = self.iterate.z[j].max(floor);
+                    it.s[j] = it.s[j].max(push.min(s_needed));
+                    it.z[j] = it.z[j].max(floor).min(0.5 * rho);
+                    it.e[j] = if elastic { it.e[j].max(push) } else { 0.0 };
                 }
             }
         }
@@ -794,6 +826,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     /// Infinity norms of the KKT residuals for barrier parameter `mu`, with IPOPT's scaling.
     fn residuals(&self, n: usize, free: bool) -> Residuals {
         let m = self.num_path;
+        let rho = self.settings.path_penalty;
         let it = &self.iterate;
         let mut stat = 0.0_f64;
         let mut feas = 0.0_f64;
@@ -822,8 +855,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 let j = k * m + i;
                 rx += self.path.gx[j] * it.z[j];
                 ru += self.path.gu[j] * it.z[j];
-                feas = feas.max((self.path.g[j] + it.s[j]).abs());
+                feas = feas.max((self.path.g[j] + it.s[j] - it.e[j]).abs());
                 product(it.s[j] * it.z[j]);
+                if rho.is_finite() {
+                    product(it.e[j] * (rho - it.z[j]));
+                }
                 mult_sum += it.z[j].abs();
                 mult_count += 1;
             }
@@ -916,11 +952,17 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             for i in 0..m {
                 let j = k * m + i;
-                let s = it.s[j];
-                let sigma = it.z[j] / s;
+                let (sigma, corrected) = elastic_terms(
+                    self.path.g[j],
+                    it.s[j],
+                    it.e[j],
+                    it.z[j],
+                    self.settings.path_penalty,
+                    mu,
+                );
                 let gx = self.path.gx[j];
                 let gu = self.path.gu[j];
-                let weight = sigma * (self.path.g[j] + s) + mu / s;
+                let weight = it.z[j] + sigma * corrected;
                 st.qq += gx * gx.transpose() * sigma;
                 st.qv += gx * weight;
                 if k < n {
@@ -993,10 +1035,17 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             for i in 0..m {
                 let j = k * m + i;
                 let gdw = self.path.gx[j].dot(&st.dx) + self.path.gu[j].dot(&st.du);
-                let s = it.s[j];
-                let ds = -(self.path.g[j] + s) - gdw;
-                self.path.ds[j] = ds;
-                self.path.dz[j] = mu / s - it.z[j] - it.z[j] / s * ds;
+                let rho = self.settings.path_penalty;
+                let (s, e, z) = (it.s[j], it.e[j], it.z[j]);
+                let (sigma, corrected) = elastic_terms(self.path.g[j], s, e, z, rho, mu);
+                let dz = sigma * (gdw + corrected);
+                self.path.dz[j] = dz;
+                self.path.ds[j] = mu / z - s - s / z * dz;
+                self.path.de[j] = if rho.is_finite() {
+                    mu / (rho - z) - e + e * dz / (rho - z)
+                } else {
+                    0.0
+                };
             }
         }
     }
@@ -1040,6 +1089,14 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 let j = k * m + i;
                 limit(&mut ap, it.s[j], self.path.ds[j]);
                 limit(&mut ad, it.z[j], self.path.dz[j]);
+                if self.settings.path_penalty.is_finite() {
+                    limit(&mut ap, it.e[j], self.path.de[j]);
+                    limit(
+                        &mut ad,
+                        self.settings.path_penalty - it.z[j],
+                        -self.path.dz[j],
+                    );
+                }
             }
         }
         (ap, ad)
@@ -1053,6 +1110,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         x: impl Fn(usize) -> SVector<f64, NX>,
         u: impl Fn(usize) -> SVector<f64, NU>,
         s: &[f64],
+        e: &[f64],
     ) -> f64 {
         let mut log = LogSum::default();
         for k in 0..=n {
@@ -1081,6 +1139,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         for &sj in &s[..(n + 1) * self.num_path] {
             log.push(sj);
         }
+        if self.settings.path_penalty.is_finite() {
+            for &ej in &e[..(n + 1) * self.num_path] {
+                log.push(ej);
+            }
+        }
         log.total()
     }
 
@@ -1096,14 +1159,18 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 viol += st.c.lp_norm(1);
             }
         }
+        let rho = self.settings.path_penalty;
         for j in 0..(n + 1) * m {
-            viol += (self.path.g[j] + self.iterate.s[j]).abs();
+            viol += (self.path.g[j] + self.iterate.s[j] - self.iterate.e[j]).abs();
+            if rho.is_finite() {
+                cost += rho * self.iterate.e[j];
+            }
         }
         if let Some((c, log, v)) = self.merit_cache {
             return (c - mu * log, v);
         }
         let it = &self.iterate;
-        let log = self.log_barrier(n, |k| it.x[k], |k| it.u[k], &it.s);
+        let log = self.log_barrier(n, |k| it.x[k], |k| it.u[k], &it.s, &it.e);
         (cost - mu * log, viol)
     }
 
@@ -1135,8 +1202,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 }
             }
         }
+        let rho = self.settings.path_penalty;
         for j in 0..(n + 1) * m {
             d -= mu * self.path.ds[j] / it.s[j];
+            if rho.is_finite() {
+                d += (rho - mu / it.e[j]) * self.path.de[j];
+            }
         }
         d
     }
@@ -1158,10 +1229,15 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.u_trial = self.iterate.u[k] + st.du * alpha;
             }
         }
+        let rho = self.settings.path_penalty;
+        let mut cost = 0.0;
         for j in 0..(n + 1) * m {
             self.path.s_trial[j] = self.iterate.s[j] + self.path.ds[j] * alpha;
+            self.path.e_trial[j] = self.iterate.e[j] + self.path.de[j] * alpha;
+            if rho.is_finite() {
+                cost += rho * self.path.e_trial[j];
+            }
         }
-        let mut cost = 0.0;
         let mut viol = 0.0;
         let mut g = [0.0; MAX_PATH_CONSTRAINTS];
         for k in 0..=n {
@@ -1180,7 +1256,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 problem.path_constraints(k, &x, None, &mut g[..m]);
             }
             for i in 0..m {
-                viol += (g[i] + self.path.s_trial[k * m + i]).abs();
+                viol += (g[i] + self.path.s_trial[k * m + i] - self.path.e_trial[k * m + i]).abs();
             }
         }
         let stages = &self.stages;
@@ -1189,6 +1265,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             |k| stages[k].x_trial,
             |k| stages[k].u_trial,
             &self.path.s_trial,
+            &self.path.e_trial,
         );
         self.last_trial = (cost, log, viol);
         let phi = cost - mu * log;
@@ -1257,10 +1334,17 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 }
             }
         }
+        let rho = self.settings.path_penalty;
         for j in 0..(n + 1) * m {
             it.s[j] += alpha * self.path.ds[j];
-            let z = it.z[j] + alpha_dual * self.path.dz[j];
-            it.z[j] = clamp(z, it.s[j]);
+            let mut z = clamp(it.z[j] + alpha_dual * self.path.dz[j], it.s[j]);
+            if rho.is_finite() {
+                it.e[j] += alpha * self.path.de[j];
+                // The same safeguard for the elastic slack's multiplier rho - z.
+                z = rho - clamp(rho - z, it.e[j]);
+                z = z.clamp(f64::MIN_POSITIVE, rho * (1.0 - f64::EPSILON));
+            }
+            it.z[j] = z;
         }
     }
 }

@@ -20,6 +20,8 @@ pub struct Iterate<const NX: usize, const NU: usize> {
     /// Path-constraint slacks and multipliers, `num_path` per stage.
     pub(crate) s: Vec<f64>,
     pub(crate) z: Vec<f64>,
+    /// Elastic slacks of the path constraints (zero for hard constraints).
+    pub(crate) e: Vec<f64>,
     /// Whether the duals hold a previous solve's values (a warm start).
     pub(crate) has_duals: bool,
     /// Barrier parameter at the end of the previous solve.
@@ -47,6 +49,7 @@ impl<const NX: usize, const NU: usize> Clone for Iterate<NX, NU> {
         self.zu_u.clone_from(&source.zu_u);
         self.s.clone_from(&source.s);
         self.z.clone_from(&source.z);
+        self.e.clone_from(&source.e);
         self.has_duals = source.has_duals;
         self.last_mu = source.last_mu;
     }
@@ -67,6 +70,7 @@ impl<const NX: usize, const NU: usize> Iterate<NX, NU> {
             zu_u: vec![SVector::zeros(); capacity.max(1)],
             s: vec![0.0; n * num_path],
             z: vec![0.0; n * num_path],
+            e: vec![0.0; n * num_path],
             has_duals: false,
             last_mu: 0.0,
         }
@@ -150,6 +154,7 @@ impl<const NX: usize, const NU: usize> Iterate<NX, NU> {
         if m > 0 {
             self.s.copy_within(m..(n + 1) * m, 0);
             self.z.copy_within(m..(n + 1) * m, 0);
+            self.e.copy_within(m..(n + 1) * m, 0);
         }
     }
 
@@ -182,6 +187,7 @@ impl<const NX: usize, const NU: usize> Iterate<NX, NU> {
             for i in 0..m {
                 self.s[k * m + i] = self.s[old * m + i];
                 self.z[k * m + i] = self.z[old * m + i];
+                self.e[k * m + i] = self.e[old * m + i];
             }
         }
         self.horizon = horizon;

@@ -45,6 +45,13 @@ pub struct SolverSettings {
     pub warm_bound_push: f64,
     /// Smallest bound multiplier a warm start keeps. Default `1e-5`.
     pub warm_multiplier_floor: f64,
+    /// Penalty `rho` of the elastic path constraints: each `g(x, u) <= 0` becomes
+    /// `g <= e`, `e >= 0`, with `rho * e` added to the cost. An exact penalty: when the
+    /// constrained problem is feasible and its multipliers are below `rho`, the solution is
+    /// the same, and when noise has pushed the first state where the constraints cannot
+    /// all hold, the solver still returns the least-violating plan instead of failing.
+    /// `f64::INFINITY` makes the constraints hard. Default `1e4`.
+    pub path_penalty: f64,
     /// Print one line per iteration to standard error (residuals, barrier parameter,
     /// regularisation, step sizes). Default `false`.
     pub verbose: bool,
@@ -63,6 +70,7 @@ impl Default for SolverSettings {
             bound_push: 1e-2,
             warm_bound_push: 1e-5,
             warm_multiplier_floor: 1e-5,
+            path_penalty: 1e4,
             verbose: false,
         }
     }
@@ -107,6 +115,15 @@ impl SolverSettings {
         positive("bound_push", self.bound_push)?;
         positive("warm_bound_push", self.warm_bound_push)?;
         positive("warm_multiplier_floor", self.warm_multiplier_floor)?;
+        if self.path_penalty.is_nan() || self.path_penalty <= 0.0 {
+            return Err(SettingsError {
+                field: "path_penalty",
+                reason: format!(
+                    "must be positive (or infinite for hard constraints), got {}",
+                    self.path_penalty
+                ),
+            });
+        }
         if self.bound_push >= 0.5 || self.warm_bound_push >= 0.5 {
             return Err(SettingsError {
                 field: "bound_push",

@@ -68,6 +68,9 @@ pub struct KktResiduals {
     pub feasibility: f64,
     /// Complementarity of bounds and path constraints with their multipliers.
     pub complementarity: f64,
+    /// The largest elastic slack: how far (in the constraint function's units) the returned
+    /// point violates a path constraint; zero when every path constraint holds.
+    pub path_violation: f64,
 }
 
 /// The outcome of one solve.
