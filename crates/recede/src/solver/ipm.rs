@@ -112,6 +112,15 @@ pub struct Solver<const NX: usize, const NU: usize> {
     last_trial: (f64, f64, f64),
 }
 
+/// What [`Solver::directions`] derives from the primal step.
+#[derive(Debug, Clone, Copy)]
+struct Directions {
+    alpha_primal: f64,
+    alpha_dual: f64,
+    slope: f64,
+    step_norm: f64,
+}
+
 /// Residual norms and the data the barrier update needs.
 #[derive(Debug, Clone, Copy)]
 struct Residuals {
@@ -312,6 +321,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
 
         let free = fixed.is_none();
         let mu_min = settings.tolerance / 10.0;
+        let mut primal_scale = self.iterate.x[..=n]
+            .iter()
+            .map(|v| v.amax())
+            .chain(self.iterate.u[..n].iter().map(|v| v.amax()))
+            .fold(0.0, f64::max);
         let mut filter_theta_max = f64::NAN;
         let mut filter_theta_min = f64::NAN;
         self.filter.clear();
@@ -371,8 +385,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             };
             info.regularization = info.regularization.max(delta);
             forward(&mut self.stages, n, free);
-            self.recover_dual_steps(n, mu);
-            let (alpha_primal_max, alpha_dual) = self.step_bounds(n, tau);
+            let dirs = self.directions(n, mu, tau);
+            let (alpha_primal_max, alpha_dual) = (dirs.alpha_primal, dirs.alpha_dual);
 
             // Filter line search (Waechter & Biegler 2006): a trial point is acceptable when it
             // reduces the constraint violation or the barrier objective enough and is not
@@ -382,7 +396,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 filter_theta_max = 1e4 * theta0.max(1.0);
                 filter_theta_min = 1e-4 * theta0.max(1.0);
             }
-            let slope = self.merit_slope(n, mu);
+            let slope = dirs.slope;
             let mut alpha = alpha_primal_max;
             let mut accepted = false;
             let mut f_type = false;
@@ -423,8 +437,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     alpha = 0.0;
                 }
             }
-            let step_norm = self.step_norm(n) * alpha;
-            let scale = self.primal_norm(n).max(1.0);
+            let step_norm = dirs.step_norm * alpha;
+            let scale = primal_scale.max(1.0);
             if !accepted || step_norm <= 1e-15 * scale {
                 stalls += 1;
             } else {
@@ -439,7 +453,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     if accepted { if f_type { "f" } else { "h" } } else { "rejected" }
                 );
             }
-            self.accept(n, alpha, alpha_dual, mu);
+            primal_scale = self.accept(n, alpha, alpha_dual, mu);
             if alpha > 0.0 {
                 let (c, log, v) = self.last_trial;
                 self.merit_cache =
@@ -998,108 +1012,100 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         None
     }
 
-    /// Steps of the bound multipliers, path slacks and path multipliers from the primal step.
-    fn recover_dual_steps(&mut self, n: usize, mu: f64) {
+    /// From the primal step: the steps of the bound multipliers, path slacks and path
+    /// multipliers, the fraction-to-the-boundary limits `(primal, dual)`, the directional
+    /// derivative of the barrier objective, and the step's infinity norm, in one pass.
+    fn directions(&mut self, n: usize, mu: f64, tau: f64) -> Directions {
         let m = self.num_path;
+        let rho = self.settings.path_penalty;
         let it = &self.iterate;
-        for k in 0..=n {
-            let st = &mut self.stages[k];
-            for i in 0..NX {
-                st.dzl_x[i] = if st.lo_x[i].is_finite() {
-                    let d = it.x[k][i] - st.lo_x[i];
-                    mu / d - it.zl_x[k][i] - it.zl_x[k][i] / d * st.dx[i]
-                } else {
-                    0.0
-                };
-                st.dzu_x[i] = if st.hi_x[i].is_finite() {
-                    let d = st.hi_x[i] - it.x[k][i];
-                    mu / d - it.zu_x[k][i] + it.zu_x[k][i] / d * st.dx[i]
-                } else {
-                    0.0
-                };
-            }
-            for i in 0..NU {
-                st.dzl_u[i] = if k < n && st.lo_u[i].is_finite() {
-                    let d = it.u[k][i] - st.lo_u[i];
-                    mu / d - it.zl_u[k][i] - it.zl_u[k][i] / d * st.du[i]
-                } else {
-                    0.0
-                };
-                st.dzu_u[i] = if k < n && st.hi_u[i].is_finite() {
-                    let d = st.hi_u[i] - it.u[k][i];
-                    mu / d - it.zu_u[k][i] + it.zu_u[k][i] / d * st.du[i]
-                } else {
-                    0.0
-                };
-            }
-            for i in 0..m {
-                let j = k * m + i;
-                let gdw = self.path.gx[j].dot(&st.dx) + self.path.gu[j].dot(&st.du);
-                let rho = self.settings.path_penalty;
-                let (s, e, z) = (it.s[j], it.e[j], it.z[j]);
-                let (sigma, corrected) = elastic_terms(self.path.g[j], s, e, z, rho, mu);
-                let dz = sigma * (gdw + corrected);
-                self.path.dz[j] = dz;
-                self.path.ds[j] = mu / z - s - s / z * dz;
-                self.path.de[j] = if rho.is_finite() {
-                    mu / (rho - z) - e + e * dz / (rho - z)
-                } else {
-                    0.0
-                };
-            }
-        }
-    }
-
-    /// The fraction-to-the-boundary step limits `(primal, dual)`.
-    fn step_bounds(&self, n: usize, tau: f64) -> (f64, f64) {
-        let m = self.num_path;
-        let it = &self.iterate;
-        let mut ap = 1.0_f64;
-        let mut ad = 1.0_f64;
+        let mut out = Directions {
+            alpha_primal: 1.0,
+            alpha_dual: 1.0,
+            slope: 0.0,
+            step_norm: 0.0,
+        };
         let limit = |a: &mut f64, value: f64, step: f64| {
             if step < 0.0 {
                 *a = a.min(-tau * value / step);
             }
         };
         for k in 0..=n {
-            let st = &self.stages[k];
+            let st = &mut self.stages[k];
+            out.slope += st.grad_x.dot(&st.dx);
+            out.step_norm = out.step_norm.max(st.dx.amax());
             for i in 0..NX {
+                let dx = st.dx[i];
+                st.dzl_x[i] = 0.0;
+                st.dzu_x[i] = 0.0;
                 if st.lo_x[i].is_finite() {
-                    limit(&mut ap, it.x[k][i] - st.lo_x[i], st.dx[i]);
-                    limit(&mut ad, it.zl_x[k][i], st.dzl_x[i]);
+                    let d = it.x[k][i] - st.lo_x[i];
+                    let z = it.zl_x[k][i];
+                    st.dzl_x[i] = mu / d - z - z / d * dx;
+                    out.slope -= mu * dx / d;
+                    limit(&mut out.alpha_primal, d, dx);
+                    limit(&mut out.alpha_dual, z, st.dzl_x[i]);
                 }
                 if st.hi_x[i].is_finite() {
-                    limit(&mut ap, st.hi_x[i] - it.x[k][i], -st.dx[i]);
-                    limit(&mut ad, it.zu_x[k][i], st.dzu_x[i]);
+                    let d = st.hi_x[i] - it.x[k][i];
+                    let z = it.zu_x[k][i];
+                    st.dzu_x[i] = mu / d - z + z / d * dx;
+                    out.slope += mu * dx / d;
+                    limit(&mut out.alpha_primal, d, -dx);
+                    limit(&mut out.alpha_dual, z, st.dzu_x[i]);
                 }
             }
+            for i in 0..NU {
+                st.dzl_u[i] = 0.0;
+                st.dzu_u[i] = 0.0;
+            }
             if k < n {
+                out.slope += st.grad_u.dot(&st.du);
+                out.step_norm = out.step_norm.max(st.du.amax());
                 for i in 0..NU {
+                    let du = st.du[i];
                     if st.lo_u[i].is_finite() {
-                        limit(&mut ap, it.u[k][i] - st.lo_u[i], st.du[i]);
-                        limit(&mut ad, it.zl_u[k][i], st.dzl_u[i]);
+                        let d = it.u[k][i] - st.lo_u[i];
+                        let z = it.zl_u[k][i];
+                        st.dzl_u[i] = mu / d - z - z / d * du;
+                        out.slope -= mu * du / d;
+                        limit(&mut out.alpha_primal, d, du);
+                        limit(&mut out.alpha_dual, z, st.dzl_u[i]);
                     }
                     if st.hi_u[i].is_finite() {
-                        limit(&mut ap, st.hi_u[i] - it.u[k][i], -st.du[i]);
-                        limit(&mut ad, it.zu_u[k][i], st.dzu_u[i]);
+                        let d = st.hi_u[i] - it.u[k][i];
+                        let z = it.zu_u[k][i];
+                        st.dzu_u[i] = mu / d - z + z / d * du;
+                        out.slope += mu * du / d;
+                        limit(&mut out.alpha_primal, d, -du);
+                        limit(&mut out.alpha_dual, z, st.dzu_u[i]);
                     }
                 }
             }
             for i in 0..m {
                 let j = k * m + i;
-                limit(&mut ap, it.s[j], self.path.ds[j]);
-                limit(&mut ad, it.z[j], self.path.dz[j]);
-                if self.settings.path_penalty.is_finite() {
-                    limit(&mut ap, it.e[j], self.path.de[j]);
-                    limit(
-                        &mut ad,
-                        self.settings.path_penalty - it.z[j],
-                        -self.path.dz[j],
-                    );
+                let gdw = self.path.gx[j].dot(&st.dx) + self.path.gu[j].dot(&st.du);
+                let (s, e, z) = (it.s[j], it.e[j], it.z[j]);
+                let (sigma, corrected) = elastic_terms(self.path.g[j], s, e, z, rho, mu);
+                let dz = sigma * (gdw + corrected);
+                let ds = mu / z - s - s / z * dz;
+                self.path.dz[j] = dz;
+                self.path.ds[j] = ds;
+                out.slope -= mu * ds / s;
+                limit(&mut out.alpha_primal, s, ds);
+                limit(&mut out.alpha_dual, z, dz);
+                if rho.is_finite() {
+                    let de = mu / (rho - z) - e + e * dz / (rho - z);
+                    self.path.de[j] = de;
+                    out.slope += (rho - mu / e) * de;
+                    limit(&mut out.alpha_primal, e, de);
+                    limit(&mut out.alpha_dual, rho - z, -dz);
+                } else {
+                    self.path.de[j] = 0.0;
                 }
             }
         }
-        (ap, ad)
+        out
     }
 
     /// The sum of `ln(distance to bounds)` (and of `ln s`) at a primal point: the barrier
@@ -1174,44 +1180,6 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         (cost - mu * log, viol)
     }
 
-    /// Directional derivative of the barrier objective along the step.
-    fn merit_slope(&self, n: usize, mu: f64) -> f64 {
-        let m = self.num_path;
-        let it = &self.iterate;
-        let mut d = 0.0;
-        for k in 0..=n {
-            let st = &self.stages[k];
-            d += st.grad_x.dot(&st.dx);
-            for i in 0..NX {
-                if st.lo_x[i].is_finite() {
-                    d -= mu * st.dx[i] / (it.x[k][i] - st.lo_x[i]);
-                }
-                if st.hi_x[i].is_finite() {
-                    d += mu * st.dx[i] / (st.hi_x[i] - it.x[k][i]);
-                }
-            }
-            if k < n {
-                d += st.grad_u.dot(&st.du);
-                for i in 0..NU {
-                    if st.lo_u[i].is_finite() {
-                        d -= mu * st.du[i] / (it.u[k][i] - st.lo_u[i]);
-                    }
-                    if st.hi_u[i].is_finite() {
-                        d += mu * st.du[i] / (st.hi_u[i] - it.u[k][i]);
-                    }
-                }
-            }
-        }
-        let rho = self.settings.path_penalty;
-        for j in 0..(n + 1) * m {
-            d -= mu * self.path.ds[j] / it.s[j];
-            if rho.is_finite() {
-                d += (rho - mu / it.e[j]) * self.path.de[j];
-            }
-        }
-        d
-    }
-
     /// Sets the trial point at step `alpha` and returns its barrier objective and l1
     /// constraint violation (infinite when not finite).
     fn trial_merit<P: Ocp<NX, NU>>(
@@ -1276,31 +1244,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         }
     }
 
-    fn step_norm(&self, n: usize) -> f64 {
-        let mut v = 0.0_f64;
-        for k in 0..=n {
-            v = v.max(self.stages[k].dx.amax());
-            if k < n {
-                v = v.max(self.stages[k].du.amax());
-            }
-        }
-        v
-    }
-
-    fn primal_norm(&self, n: usize) -> f64 {
-        let mut v = 0.0_f64;
-        for k in 0..=n {
-            v = v.max(self.iterate.x[k].amax());
-            if k < n {
-                v = v.max(self.iterate.u[k].amax());
-            }
-        }
-        v
-    }
-
     /// Moves to the trial point (primal step `alpha`, costates likewise, bound and path
     /// multipliers with `alpha_dual`) and keeps multipliers near their barrier values.
-    fn accept(&mut self, n: usize, alpha: f64, alpha_dual: f64, mu: f64) {
+    fn accept(&mut self, n: usize, alpha: f64, alpha_dual: f64, mu: f64) -> f64 {
+        let mut primal_norm = 0.0_f64;
         let m = self.num_path;
         let it = &mut self.iterate;
         let clamp =
@@ -1308,6 +1255,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         for k in 0..=n {
             let st = &self.stages[k];
             it.x[k] += st.dx * alpha;
+            primal_norm = primal_norm.max(it.x[k].amax());
             let lam = it.lam[k];
             it.lam[k] = lam + (st.lam_new - lam) * alpha;
             for i in 0..NX {
@@ -1322,6 +1270,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             if k < n {
                 it.u[k] += st.du * alpha;
+                primal_norm = primal_norm.max(it.u[k].amax());
                 for i in 0..NU {
                     if st.lo_u[i].is_finite() {
                         let z = it.zl_u[k][i] + alpha_dual * st.dzl_u[i];
@@ -1346,5 +1295,6 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             it.z[j] = z;
         }
+        primal_norm
     }
 }
