@@ -36,9 +36,9 @@ fn check_run_folder(run: &Path, scenario: &str) -> serde_json::Value {
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
     assert!(header.starts_with("step,t,truth_px,truth_py,truth_theta,est_px"));
-    assert!(header.ends_with("mpc_solve_us,mhe_solve_us"));
+    assert!(header.ends_with("mhe_status,mhe_iterations,mhe_fallback"));
     let columns = header.split(',').count();
-    assert_eq!(columns, DETERMINISTIC_COLUMNS + 2);
+    assert_eq!(columns, DETERMINISTIC_COLUMNS);
     assert_eq!(lines.clone().count(), steps);
     for (k, line) in lines.enumerate() {
         assert_eq!(line.split(',').count(), columns, "row {k}: {line}");
@@ -110,16 +110,19 @@ fn run_without_arguments_reaches_the_seed_goal_and_writes_everything() {
     ));
     let b = cwd.join("b");
     check_run_folder(&b, "seed");
-    let csv_a = fs::read_to_string(run.join("steps.csv")).unwrap();
-    let csv_b = fs::read_to_string(b.join("steps.csv")).unwrap();
+    // The same seed gives a byte-identical steps.csv, timed or not; the solve times are in
+    // timing.csv, which --no-timing leaves out.
     assert_eq!(
-        leading_columns(&csv_a, DETERMINISTIC_COLUMNS),
-        leading_columns(&csv_b, DETERMINISTIC_COLUMNS)
+        fs::read(run.join("steps.csv")).unwrap(),
+        fs::read(b.join("steps.csv")).unwrap()
     );
-    // --no-timing leaves exactly the two solve-time columns empty.
-    for line in csv_b.lines().skip(1) {
-        assert!(line.ends_with(",,"), "{line}");
-    }
+    let timing = fs::read_to_string(run.join("timing.csv")).unwrap();
+    assert!(timing.starts_with("step,mpc_solve_us,mhe_solve_us\n"));
+    assert_eq!(
+        timing.lines().count(),
+        summary(&run)["summary"]["steps"].as_u64().unwrap() as usize + 1
+    );
+    assert!(!b.join("timing.csv").exists());
     assert_eq!(summary_without_timing(&run), summary_without_timing(&b));
     assert_eq!(summary(&b)["timing"], serde_json::Value::Null);
     assert_eq!(summary(&b)["summary"]["mpc_time"], serde_json::Value::Null);

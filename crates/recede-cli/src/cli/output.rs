@@ -1,4 +1,4 @@
-//! The files of a run folder: `steps.csv` and `summary.json`.
+//! The files of a run folder: `steps.csv`, `timing.csv` and `summary.json`.
 
 use std::fmt::Write as _;
 
@@ -8,8 +8,9 @@ use recede::sim::RunOutput;
 use serde::Serialize;
 use serde_json::Value;
 
-/// The header of `steps.csv`. The wall-clock columns come last, so that
-/// `cut -d, -f1-25` keeps exactly the 25 columns that a seed reproduces bit for bit.
+/// The header of `steps.csv`: everything a seed reproduces bit for bit. The wall-clock
+/// solve times are in `timing.csv`, so that two runs of the same seed give byte-identical
+/// `steps.csv` files.
 pub const STEPS_HEADER: &str = "step,t,\
 truth_px,truth_py,truth_theta,\
 est_px,est_py,est_theta,\
@@ -17,14 +18,15 @@ ref_px,ref_py,ref_theta,\
 range_clean,bearing_clean,range_meas,bearing_meas,\
 v_cmd,omega_cmd,v_applied,omega_applied,\
 mpc_status,mpc_iterations,mpc_fallback,\
-mhe_status,mhe_iterations,mhe_fallback,\
-mpc_solve_us,mhe_solve_us";
+mhe_status,mhe_iterations,mhe_fallback";
+
+/// The header of `timing.csv`: the wall-clock solve times of each step, in microseconds.
+pub const TIMING_HEADER: &str = "step,mpc_solve_us,mhe_solve_us";
 
 /// `steps.csv`: one row per step. Numbers are written in Rust's shortest round-trip form
-/// (they read back bit for bit), except `t`, rounded to 1e-9 s for readability, and the
-/// solve times, in microseconds with 3 decimals (empty when `timing` is false). The
+/// (they read back bit for bit), except `t`, rounded to 1e-9 s for readability. The
 /// estimator columns are empty at steps where no estimator ran.
-pub fn steps_csv(steps: &[StepRecord], timing: bool) -> String {
+pub fn steps_csv(steps: &[StepRecord]) -> String {
     let mut out = String::with_capacity(64 + steps.len() * 400);
     out.push_str(STEPS_HEADER);
     out.push('\n');
@@ -45,11 +47,21 @@ pub fn steps_csv(steps: &[StepRecord], timing: bool) -> String {
         }
         push_solve(&mut out, Some(&s.mpc));
         push_solve(&mut out, s.estimator.as_ref());
-        for record in [Some(&s.mpc), s.estimator.as_ref()] {
-            out.push(',');
-            if let (true, Some(r)) = (timing, record) {
-                let _ = write!(out, "{:.3}", r.time_s * 1e6);
-            }
+        out.push('\n');
+    }
+    out
+}
+
+/// `timing.csv`: the MPC and estimator solve times of each step in microseconds with 3
+/// decimals (the estimator column is empty where none ran).
+pub fn timing_csv(steps: &[StepRecord]) -> String {
+    let mut out = String::with_capacity(32 + steps.len() * 24);
+    out.push_str(TIMING_HEADER);
+    out.push('\n');
+    for s in steps {
+        let _ = write!(out, "{},{:.3},", s.step, s.mpc.time_s * 1e6);
+        if let Some(e) = &s.estimator {
+            let _ = write!(out, "{:.3}", e.time_s * 1e6);
         }
         out.push('\n');
     }

@@ -210,10 +210,10 @@ fn write_folder(
 ) -> Result<PathBuf, CliError> {
     let scenario = &loaded.scenario;
     let staged = destination.stage()?;
-    staged.write(
-        "steps.csv",
-        output::steps_csv(&output.steps, timing.is_some()),
-    )?;
+    staged.write("steps.csv", output::steps_csv(&output.steps))?;
+    if timing.is_some() {
+        staged.write("timing.csv", output::timing_csv(&output.steps))?;
+    }
     staged.write("noise.csv", noise::to_csv_string(&output.noise))?;
     staged.write("scenario.toml", &loaded.text)?;
     if !args.no_plots {

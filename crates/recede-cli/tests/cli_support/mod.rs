@@ -81,8 +81,8 @@ pub fn leading_columns(text: &str, columns: usize) -> String {
         .join("\n")
 }
 
-/// The number of columns of `steps.csv` that a seed reproduces bit for bit (all but the
-/// two solve-time columns at the end).
+/// The number of columns of `steps.csv` (all reproduced bit for bit by a seed; the solve
+/// times are in `timing.csv`).
 pub const DETERMINISTIC_COLUMNS: usize = 25;
 
 /// Parses `summary.json` of a run folder.
