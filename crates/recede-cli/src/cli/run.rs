@@ -64,10 +64,9 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_plots: bool,
 
-    /// Leave the wall-clock solve times out of steps.csv and summary.json.
-    ///
-    /// The columns and fields stay, empty or null, so that steps.csv and summary.json
-    /// are byte-identical for the same scenario and seed.
+    /// Leave the wall-clock times out: no timing.csv, and null timing fields in
+    /// summary.json, which is then byte-identical for the same scenario and seed (steps.csv
+    /// always is).
     #[arg(long)]
     pub no_timing: bool,
 }
