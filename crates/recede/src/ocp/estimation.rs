@@ -246,15 +246,8 @@ where
         x: &[f64; NX],
         u: &[f64; NU],
         lam: &[f64; NX],
-        out: &mut crate::model::StepDerivatives<NX, NU>,
-    ) -> bool {
-        match self.model.step_derivatives(x, u, lam) {
-            Some(d) => {
-                *out = d;
-                true
-            }
-            None => false,
-        }
+    ) -> Option<crate::model::StepDerivatives<NX, NU>> {
+        self.model.step_derivatives(x, u, lam)
     }
 
     fn stage_cost<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> S {

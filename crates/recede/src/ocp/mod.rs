@@ -119,7 +119,7 @@ pub trait Ocp<const NX: usize, const NU: usize> {
     fn dynamics<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> [S; NX];
 
     /// Hand-written derivatives of the dynamics at `(x, u)`: value, Jacobians and the
-    /// `lam`-weighted Hessian. Return `false` (the default) to let the solver use automatic
+    /// `lam`-weighted Hessian. `None` (the default) lets the solver use automatic
     /// differentiation of [`Ocp::dynamics`].
     fn dynamics_derivatives(
         &self,
@@ -127,9 +127,8 @@ pub trait Ocp<const NX: usize, const NU: usize> {
         _x: &[f64; NX],
         _u: &[f64; NU],
         _lam: &[f64; NX],
-        _out: &mut crate::model::StepDerivatives<NX, NU>,
-    ) -> bool {
-        false
+    ) -> Option<crate::model::StepDerivatives<NX, NU>> {
+        None
     }
 
     /// The stage cost `l_k(x_k, u_k)`, `k < N`.

@@ -101,15 +101,8 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for Trac
         x: &[f64; NX],
         u: &[f64; NU],
         lam: &[f64; NX],
-        out: &mut crate::model::StepDerivatives<NX, NU>,
-    ) -> bool {
-        match self.model.step_derivatives(x, u, lam) {
-            Some(d) => {
-                *out = d;
-                true
-            }
-            None => false,
-        }
+    ) -> Option<crate::model::StepDerivatives<NX, NU>> {
+        self.model.step_derivatives(x, u, lam)
     }
 
     fn stage_cost<S: Scalar>(&self, k: usize, x: &[S; NX], u: &[S; NU]) -> S {

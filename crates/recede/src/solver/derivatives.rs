@@ -409,15 +409,7 @@ mod tests {
             }
         }
         // A problem's own dynamics derivatives agree with automatic differentiation.
-        let mut dd = crate::model::StepDerivatives {
-            f: SVector::zeros(),
-            a: SMatrix::zeros(),
-            b: SMatrix::zeros(),
-            hxx: SMatrix::zeros(),
-            hux: SMatrix::zeros(),
-            huu: SMatrix::zeros(),
-        };
-        if p.dynamics_derivatives(k, &x, &u, &lam, &mut dd) {
+        if let Some(dd) = p.dynamics_derivatives(k, &x, &u, &lam) {
             let ad = stage_second_order(p, k, &x, &u, &lam_v, false);
             assert!((dd.f - ad.f).amax() < 1e-14);
             assert!((dd.a - ad.a).amax() < 1e-13);
@@ -444,15 +436,8 @@ mod tests {
     /// Whether the problem's model offers hand-written dynamics derivatives (the unicycle
     /// with the Euler rule does; RK4 uses automatic differentiation).
     fn dynamics_hook_expected<P: Ocp<3, 2>>(p: &P) -> bool {
-        let mut dd = crate::model::StepDerivatives {
-            f: SVector::zeros(),
-            a: SMatrix::zeros(),
-            b: SMatrix::zeros(),
-            hxx: SMatrix::zeros(),
-            hux: SMatrix::zeros(),
-            huu: SMatrix::zeros(),
-        };
-        p.dynamics_derivatives(0, &[0.0; 3], &[0.0; 2], &[0.0; 3], &mut dd)
+        p.dynamics_derivatives(0, &[0.0; 3], &[0.0; 2], &[0.0; 3])
+            .is_some()
     }
 
     #[test]

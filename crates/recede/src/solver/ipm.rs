@@ -9,7 +9,6 @@ use super::riccati::{backward, forward, StageWork};
 use super::{
     HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus, SolverSettings,
 };
-use crate::model::StepDerivatives;
 use crate::ocp::{CostDerivatives, Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
 use nalgebra::{SMatrix, SVector};
 use std::time::Instant;
@@ -646,18 +645,13 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     HessianMode::Exact => self.iterate.lam[k + 1].into(),
                     HessianMode::GaussNewton => [0.0; NX],
                 };
-                let mut dd = StepDerivatives {
-                    f: SVector::zeros(),
-                    a: SMatrix::zeros(),
-                    b: SMatrix::zeros(),
-                    hxx: SMatrix::zeros(),
-                    hux: SMatrix::zeros(),
-                    huu: SMatrix::zeros(),
+                let dynamics = if own_cost {
+                    problem.dynamics_derivatives(k, &x, &u, &lam_next)
+                } else {
+                    None
                 };
-                let own_dynamics =
-                    own_cost && problem.dynamics_derivatives(k, &x, &u, &lam_next, &mut dd);
-                let mut d = match mode {
-                    _ if own_dynamics => {
+                let mut d = match (mode, dynamics) {
+                    (_, Some(dd)) => {
                         let mut h = StageHessian::default();
                         let gn = mode == HessianMode::GaussNewton
                             && problem.gauss_newton_stage(k, &x, &u, &mut h);
@@ -684,10 +678,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                             huu,
                         }
                     }
-                    HessianMode::Exact => {
+                    (HessianMode::Exact, None) => {
                         stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1], !own_cost)
                     }
-                    HessianMode::GaussNewton => {
+                    (HessianMode::GaussNewton, None) => {
                         let mut d = stage_first_order(problem, k, &x, &u, !own_cost);
                         let mut h = StageHessian::default();
                         if problem.gauss_newton_stage(k, &x, &u, &mut h) {
@@ -707,7 +701,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                         d
                     }
                 };
-                if own_cost && !own_dynamics {
+                if own_cost && dynamics.is_none() {
                     d.cost = cd.value;
                     d.gx = cd.grad_x;
                     d.gu = cd.grad_u;
