@@ -11,6 +11,15 @@ pub enum ScenarioError {
     /// names the key and shows the line.
     #[error("{}", .0.to_string().trim_end())]
     Parse(#[from] toml::de::Error),
+    /// As [`ScenarioError::Parse`], where the offending value's TOML path is known: a wrong
+    /// type, a value out of its type's range, an array of the wrong length.
+    #[error("{field}: {}", .error.to_string().trim_end())]
+    ParseAt {
+        /// The TOML path of the value, e.g. `mpc.horizon`.
+        field: String,
+        /// The parser's message (with the line).
+        error: toml::de::Error,
+    },
     /// A value fits the schema but not the rules (see [`Scenario::validate`](super::Scenario::validate)).
     #[error("{field}: {reason}")]
     Invalid {
@@ -58,7 +67,9 @@ impl ScenarioError {
     /// The TOML path of the offending field, for validation errors.
     pub fn field(&self) -> Option<&str> {
         match self {
-            ScenarioError::Invalid { field, .. } => Some(field),
+            ScenarioError::Invalid { field, .. } | ScenarioError::ParseAt { field, .. } => {
+                Some(field)
+            }
             ScenarioError::InFile { error, .. } => error.field(),
             _ => None,
         }

@@ -269,7 +269,18 @@ impl Obstacle {
 impl Scenario {
     /// Parses a scenario from TOML text and validates it.
     pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text)?;
+        let deserializer = toml::de::Deserializer::parse(text)?;
+        let scenario: Scenario = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let field = e.path().to_string();
+            let error = e.into_inner();
+            // An unknown or missing field is named by the parser itself; the path then
+            // points at the table ("." at the top), which adds nothing.
+            if field.is_empty() || field == "." {
+                ScenarioError::Parse(error)
+            } else {
+                ScenarioError::ParseAt { field, error }
+            }
+        })?;
         scenario.validate()?;
         Ok(scenario)
     }

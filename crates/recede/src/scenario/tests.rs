@@ -809,3 +809,18 @@ fn random_bit_patterns_round_trip_through_toml() {
         );
     }
 }
+
+#[test]
+fn parse_errors_name_the_toml_path_of_the_value() {
+    let text = builtin_toml("seed").unwrap();
+    let bad = text.replacen("horizon = 30", "horizon = \"30\"", 1);
+    let err = Scenario::from_toml_str(&bad).unwrap_err();
+    assert_eq!(err.field(), Some("mpc.horizon"), "{err}");
+    assert!(err.to_string().starts_with("mpc.horizon: "), "{err}");
+    assert!(err.to_string().contains("expected usize"), "{err}");
+
+    let bad = text.replacen("goal = [3.5, 3.5, 0.0]", "goal = [3.5, 3.5]", 1);
+    let err = Scenario::from_toml_str(&bad).unwrap_err();
+    assert_eq!(err.field(), Some("goal"), "{err}");
+    assert!(err.to_string().contains("length 3"), "{err}");
+}
