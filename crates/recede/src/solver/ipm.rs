@@ -486,7 +486,6 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         };
         info.objective = self.objective(problem);
         self.iterate.has_duals = status != SolveStatus::NonFinite;
-        self.iterate.last_mu = mu;
         status
     }
 

@@ -24,8 +24,6 @@ pub struct Iterate<const NX: usize, const NU: usize> {
     pub(crate) e: Vec<f64>,
     /// Whether the duals hold a previous solve's values (a warm start).
     pub(crate) has_duals: bool,
-    /// Barrier parameter at the end of the previous solve.
-    pub(crate) last_mu: f64,
 }
 
 impl<const NX: usize, const NU: usize> Clone for Iterate<NX, NU> {
@@ -51,7 +49,6 @@ impl<const NX: usize, const NU: usize> Clone for Iterate<NX, NU> {
         self.z.clone_from(&source.z);
         self.e.clone_from(&source.e);
         self.has_duals = source.has_duals;
-        self.last_mu = source.last_mu;
     }
 }
 
@@ -72,7 +69,6 @@ impl<const NX: usize, const NU: usize> Iterate<NX, NU> {
             z: vec![0.0; n * num_path],
             e: vec![0.0; n * num_path],
             has_duals: false,
-            last_mu: 0.0,
         }
     }
 
