@@ -88,6 +88,36 @@ pub trait Dynamics<const NX: usize, const NU: usize> {
     fn angle_states(&self) -> [bool; NX] {
         [false; NX]
     }
+
+    /// The states' names, used for record columns (`truth_<name>`, `est_<name>`) and
+    /// figure labels. The default is `x0`, `x1`, ...
+    fn state_names(&self) -> Vec<String> {
+        (0..NX).map(|i| format!("x{i}")).collect()
+    }
+
+    /// The controls' names, used for record columns (`<name>_cmd`) and figure labels. The
+    /// default is `u0`, `u1`, ...
+    fn control_names(&self) -> Vec<String> {
+        (0..NU).map(|i| format!("u{i}")).collect()
+    }
+
+    /// Where the robot's position (and heading) sit in the state, for the path figure and
+    /// the animation. `None` (the default) means the model has no planar pose.
+    fn planar_pose(&self) -> Option<PlanarPose> {
+        None
+    }
+}
+
+/// The indices of a model's planar position and heading in its state vector.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlanarPose {
+    /// Index of the x coordinate.
+    pub x: usize,
+    /// Index of the y coordinate.
+    pub y: usize,
+    /// Index of the heading (radians, counter-clockwise from the x axis), if the state has
+    /// one.
+    pub heading: Option<usize>,
 }
 
 /// Hand-written derivatives of a measurement at one state (see
@@ -118,6 +148,12 @@ pub trait Measurement<const NX: usize, const NY: usize> {
     /// Which outputs are angles (residuals `y - h(x)` are wrapped to (-pi, pi]).
     fn angle_outputs(&self) -> [bool; NY] {
         [false; NY]
+    }
+
+    /// The outputs' names, used for record columns (`<name>_meas`) and figure labels. The
+    /// default is `y0`, `y1`, ...
+    fn output_names(&self) -> Vec<String> {
+        (0..NY).map(|i| format!("y{i}")).collect()
     }
 
     /// Which outputs of a received measurement `y` carry information.

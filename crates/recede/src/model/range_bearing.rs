@@ -84,6 +84,10 @@ impl Measurement<3, 2> for RangeBearing {
         [false, true]
     }
 
+    fn output_names(&self) -> Vec<String> {
+        ["range", "bearing"].map(String::from).to_vec()
+    }
+
     fn informative(&self, y: &[f64; 2]) -> [bool; 2] {
         [
             true,

@@ -1,4 +1,4 @@
-use super::{Dynamics, RhsDerivatives, Scalar};
+use super::{Dynamics, PlanarPose, RhsDerivatives, Scalar};
 use nalgebra::{SMatrix, SVector};
 
 /// The unicycle (differential-drive) robot: state `[px, py, theta]`, control `[v, omega]`,
@@ -41,5 +41,21 @@ impl Dynamics<3, 2> for Unicycle {
 
     fn angle_states(&self) -> [bool; 3] {
         [false, false, true]
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        ["px", "py", "theta"].map(String::from).to_vec()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        ["v", "omega"].map(String::from).to_vec()
+    }
+
+    fn planar_pose(&self) -> Option<PlanarPose> {
+        Some(PlanarPose {
+            x: 0,
+            y: 1,
+            heading: Some(2),
+        })
     }
 }
