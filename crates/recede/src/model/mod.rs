@@ -21,14 +21,18 @@
 //! ```
 
 mod angle;
+mod bicycle;
 mod discrete;
 mod range_bearing;
 mod unicycle;
+mod unicycle_dynamic;
 
 pub use angle::wrap_angle;
+pub use bicycle::Bicycle;
 pub use discrete::{Discretized, Integrator, StepDerivatives};
 pub use range_bearing::RangeBearing;
 pub use unicycle::Unicycle;
+pub use unicycle_dynamic::UnicycleDynamic;
 
 use nalgebra::{SMatrix, SVector};
 use num_dual::DualNum;
