@@ -828,6 +828,9 @@ def build_cases(out_dir: Path, only: set | None, log):
             + sim_note(11, 20),
             seed_mhe_spec("rk4"), y, full, um, truth))
 
+    import cases_models  # bicycle and dynamic-unicycle MPC cases, written to models/
+    for acc, more in zip((written, failed), cases_models.build(out_dir / "models", only, log)):
+        acc += more
     return written, failed
 
 
@@ -1160,7 +1163,8 @@ def check_dir(out_dir: Path, log) -> bool:
         ok &= good
         log(f"{'ok  ' if good else 'BAD '} {path.name}: "
             + ", ".join(f"{k}={v:.2e}" if isinstance(v, float) else f"{k}={v}" for k, v in c.items()))
-    return ok
+    import cases_models  # the model cases in models/
+    return cases_models.check_dir(out_dir / "models", log) and ok
 
 
 # ----------------------------------------------------------------------------
