@@ -23,6 +23,7 @@
 mod angle;
 mod bicycle;
 mod discrete;
+pub mod equations;
 mod range_bearing;
 mod unicycle;
 mod unicycle_dynamic;

@@ -1,0 +1,524 @@
+//! Models and sensors from equations: the spec, its checks, and the typed wrappers that
+//! implement [`Dynamics`] and [`Measurement`].
+
+use super::error::{EquationError, Location};
+use super::parser::{is_identifier, Parser, CONSTANTS, FUNCTIONS};
+use super::tape::{Arg, Symbol, Tape, TapeBuilder};
+use crate::model::{Dynamics, Measurement, PlanarPose, Scalar};
+use std::collections::HashMap;
+
+/// The equations of a model: continuous `xdot = f(x, u)` or a discrete map `x+ = F(x, u)`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Equations {
+    /// One right-hand side per state (integrated by the problem's integrator).
+    Rhs(Vec<String>),
+    /// One next-state expression per state (a discrete model, over one sample).
+    Next(Vec<String>),
+}
+
+impl Equations {
+    fn field(&self) -> &'static str {
+        match self {
+            Equations::Rhs(_) => "rhs",
+            Equations::Next(_) => "next",
+        }
+    }
+
+    fn kind(&self) -> &'static str {
+        match self {
+            Equations::Rhs(_) => "continuous (rhs)",
+            Equations::Next(_) => "discrete (next)",
+        }
+    }
+
+    fn texts(&self) -> &[String] {
+        match self {
+            Equations::Rhs(v) | Equations::Next(v) => v,
+        }
+    }
+}
+
+/// Where the planar pose sits, by state name (see [`PlanarPose`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PoseSpec {
+    /// The x coordinate's state.
+    pub x: String,
+    /// The y coordinate's state.
+    pub y: String,
+    /// The heading's state, if any.
+    pub heading: Option<String>,
+}
+
+/// A model written as equations: names of states, controls and parameters, one equation
+/// per state, the angle states and the pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationModelSpec {
+    /// State names, in state order.
+    pub states: Vec<String>,
+    /// Control names, in control order.
+    pub controls: Vec<String>,
+    /// Parameters: name and value (folded into the tape as constants).
+    pub parameters: Vec<(String, f64)>,
+    /// The equations.
+    pub equations: Equations,
+    /// The states that are angles (their errors are wrapped).
+    pub angles: Vec<String>,
+    /// The planar pose, for figures.
+    pub pose: Option<PoseSpec>,
+}
+
+/// A sensor written as equations of the state: `y = h(x)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationOutputSpec {
+    /// State names, in state order (the model's).
+    pub states: Vec<String>,
+    /// Parameters: name and value (landmark positions, offsets, ...).
+    pub parameters: Vec<(String, f64)>,
+    /// One expression per output.
+    pub outputs: Vec<String>,
+    /// Output names; empty means `y0`, `y1`, ...
+    pub names: Vec<String>,
+    /// One flag per output: whether it is an angle (its residual is wrapped).
+    pub angles: Vec<bool>,
+}
+
+/// Builds the symbol table: inputs of block A, of block B, then parameters.
+fn symbols(
+    a: (&[String], &'static str),
+    b: (&[String], &'static str),
+    parameters: &[(String, f64)],
+) -> Result<HashMap<String, Symbol>, EquationError> {
+    let mut table: HashMap<String, (Symbol, &'static str)> = HashMap::new();
+    let mut declare = |name: &str, kind: &'static str, sym: Symbol| {
+        if !is_identifier(name) {
+            return Err(EquationError::InvalidName {
+                name: name.to_string(),
+                kind,
+            });
+        }
+        if FUNCTIONS.iter().any(|f| f.0 == name) || CONSTANTS.iter().any(|c| c.0 == name) {
+            return Err(EquationError::ReservedName {
+                name: name.to_string(),
+                kind,
+            });
+        }
+        if let Some((_, first)) = table.get(name) {
+            return Err(EquationError::DuplicateName {
+                name: name.to_string(),
+                first,
+                second: kind,
+            });
+        }
+        table.insert(name.to_string(), (sym, kind));
+        Ok(())
+    };
+    for (i, n) in a.0.iter().enumerate() {
+        declare(n, a.1, Symbol::Input(Arg::A(i as u32)))?;
+    }
+    for (i, n) in b.0.iter().enumerate() {
+        declare(n, b.1, Symbol::Input(Arg::B(i as u32)))?;
+    }
+    for (n, v) in parameters {
+        if !v.is_finite() {
+            return Err(EquationError::NonFiniteParameter {
+                name: n.clone(),
+                value: *v,
+            });
+        }
+        declare(n, "parameter", Symbol::Value(*v))?;
+    }
+    let mut out: HashMap<String, Symbol> = table.into_iter().map(|(k, (s, _))| (k, s)).collect();
+    for (name, value) in CONSTANTS {
+        out.insert(name.to_string(), Symbol::Value(value));
+    }
+    Ok(out)
+}
+
+/// Parses every text of `field` into one tape.
+fn compile(
+    field: &str,
+    texts: &[String],
+    table: &HashMap<String, Symbol>,
+    inputs: (usize, usize),
+) -> Result<Tape, EquationError> {
+    let mut builder = TapeBuilder::new(table);
+    for (index, text) in texts.iter().enumerate() {
+        let at = Location {
+            field: field.to_string(),
+            index,
+            text: text.clone(),
+            column: 1,
+        };
+        let expr = Parser::parse(&at)?;
+        let unknown = |name: &str, column: usize| EquationError::UnknownSymbol {
+            at: Location {
+                column,
+                ..at.clone()
+            },
+            name: name.to_string(),
+        };
+        builder.push(&expr, &unknown)?;
+    }
+    Ok(builder.finish(inputs.0, inputs.1))
+}
+
+fn state_index(states: &[String], role: &'static str, name: &str) -> Result<usize, EquationError> {
+    states
+        .iter()
+        .position(|s| s == name)
+        .ok_or_else(|| EquationError::UnknownState {
+            role,
+            name: name.to_string(),
+        })
+}
+
+/// A checked and compiled [`EquationModelSpec`] with run-time dimensions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationModel {
+    states: Vec<String>,
+    controls: Vec<String>,
+    discrete: bool,
+    tape: Tape,
+    angles: Vec<bool>,
+    pose: Option<PlanarPose>,
+}
+
+impl EquationModel {
+    /// Checks the declarations, parses every equation once and builds the tape.
+    pub fn new(spec: &EquationModelSpec) -> Result<Self, EquationError> {
+        let texts = spec.equations.texts();
+        let field = spec.equations.field();
+        if texts.len() != spec.states.len() {
+            return Err(EquationError::CountMismatch {
+                field,
+                what: "states",
+                expected: spec.states.len(),
+                found: texts.len(),
+                hint: "every state needs exactly one equation, in state order",
+            });
+        }
+        let table = symbols(
+            (&spec.states, "state"),
+            (&spec.controls, "control"),
+            &spec.parameters,
+        )?;
+        let tape = compile(
+            field,
+            texts,
+            &table,
+            (spec.states.len(), spec.controls.len()),
+        )?;
+        let mut angles = vec![false; spec.states.len()];
+        for a in &spec.angles {
+            angles[state_index(&spec.states, "angle", a)?] = true;
+        }
+        let pose = match &spec.pose {
+            None => None,
+            Some(p) => Some(PlanarPose {
+                x: state_index(&spec.states, "pose x", &p.x)?,
+                y: state_index(&spec.states, "pose y", &p.y)?,
+                heading: match &p.heading {
+                    Some(h) => Some(state_index(&spec.states, "pose heading", h)?),
+                    None => None,
+                },
+            }),
+        };
+        Ok(Self {
+            states: spec.states.clone(),
+            controls: spec.controls.clone(),
+            discrete: matches!(spec.equations, Equations::Next(_)),
+            tape,
+            angles,
+            pose,
+        })
+    }
+
+    /// The number of states.
+    pub fn num_states(&self) -> usize {
+        self.states.len()
+    }
+
+    /// The number of controls.
+    pub fn num_controls(&self) -> usize {
+        self.controls.len()
+    }
+
+    /// Whether the equations are a discrete map (`next`) rather than a right-hand side.
+    pub fn is_discrete(&self) -> bool {
+        self.discrete
+    }
+
+    /// The compiled tape (states first, then controls).
+    pub fn tape(&self) -> &Tape {
+        &self.tape
+    }
+
+    /// The state names.
+    pub fn state_names(&self) -> &[String] {
+        &self.states
+    }
+
+    /// The control names.
+    pub fn control_names(&self) -> &[String] {
+        &self.controls
+    }
+
+    /// The angle flag of each state.
+    pub fn angle_states(&self) -> &[bool] {
+        &self.angles
+    }
+
+    /// The planar pose, if declared.
+    pub fn planar_pose(&self) -> Option<PlanarPose> {
+        self.pose
+    }
+
+    /// Evaluates the equations (`f(x, u)` or `F(x, u)`) into `out`.
+    ///
+    /// # Panics
+    /// When a slice has the wrong length.
+    #[inline]
+    pub fn eval<S: Scalar>(&self, x: &[S], u: &[S], out: &mut [S]) {
+        self.tape.eval_split(x, u, out);
+    }
+
+    fn check_dims(&self, nx: usize, nu: usize) -> Result<(), EquationError> {
+        for (what, expected, found) in [
+            ("states", nx, self.num_states()),
+            ("controls", nu, self.num_controls()),
+        ] {
+            if expected != found {
+                return Err(EquationError::DimensionMismatch {
+                    what,
+                    expected,
+                    found,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Continuous dynamics from equations, with `NX` states and `NU` controls: implements
+/// [`Dynamics`], so the solver differentiates the tape exactly like a Rust model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationDynamics<const NX: usize, const NU: usize> {
+    model: EquationModel,
+    angles: [bool; NX],
+}
+
+impl<const NX: usize, const NU: usize> EquationDynamics<NX, NU> {
+    /// Compiles `spec`; fails when it is invalid, discrete, or its dimensions differ from
+    /// `NX` and `NU`.
+    pub fn new(spec: &EquationModelSpec) -> Result<Self, EquationError> {
+        Self::from_model(EquationModel::new(spec)?)
+    }
+
+    /// Wraps an already compiled model.
+    pub fn from_model(model: EquationModel) -> Result<Self, EquationError> {
+        if model.discrete {
+            return Err(EquationError::WrongKind {
+                expected: "continuous (rhs)",
+                found: "discrete (next)",
+            });
+        }
+        model.check_dims(NX, NU)?;
+        let angles = std::array::from_fn(|i| model.angles[i]);
+        Ok(Self { model, angles })
+    }
+
+    /// The compiled model.
+    pub fn model(&self) -> &EquationModel {
+        &self.model
+    }
+}
+
+impl<const NX: usize, const NU: usize> Dynamics<NX, NU> for EquationDynamics<NX, NU> {
+    #[inline]
+    fn rhs<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> [S; NX] {
+        let mut out = [S::zero(); NX];
+        self.model.tape.eval_split(x, u, &mut out);
+        out
+    }
+
+    fn angle_states(&self) -> [bool; NX] {
+        self.angles
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.model.states.clone()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        self.model.controls.clone()
+    }
+
+    fn planar_pose(&self) -> Option<PlanarPose> {
+        self.model.pose
+    }
+}
+
+/// A discrete model from `next` equations: `x+ = F(x, u)` over one sample.
+///
+/// The tracking and estimation problems integrate continuous [`Dynamics`]; wiring a
+/// discrete map into them needs a discrete-model path in `ocp`, so for now this is the map
+/// as a function, generic over [`Scalar`] like the rest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationMap<const NX: usize, const NU: usize> {
+    model: EquationModel,
+}
+
+impl<const NX: usize, const NU: usize> EquationMap<NX, NU> {
+    /// Compiles `spec`; fails when it is invalid, continuous, or of other dimensions.
+    pub fn new(spec: &EquationModelSpec) -> Result<Self, EquationError> {
+        let model = EquationModel::new(spec)?;
+        if !model.discrete {
+            return Err(EquationError::WrongKind {
+                expected: "discrete (next)",
+                found: spec.equations.kind(),
+            });
+        }
+        model.check_dims(NX, NU)?;
+        Ok(Self { model })
+    }
+
+    /// The next state `F(x, u)`.
+    #[inline]
+    pub fn next<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> [S; NX] {
+        let mut out = [S::zero(); NX];
+        self.model.tape.eval_split(x, u, &mut out);
+        out
+    }
+
+    /// The compiled model (names, angles, pose).
+    pub fn model(&self) -> &EquationModel {
+        &self.model
+    }
+}
+
+/// A sensor from equations with run-time dimensions: `outputs(x)` plus names and angle
+/// flags, ready to back a run-time measurement trait.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationOutputs {
+    num_states: usize,
+    tape: Tape,
+    names: Vec<String>,
+    angles: Vec<bool>,
+}
+
+impl EquationOutputs {
+    /// Checks and compiles `spec`.
+    pub fn new(spec: &EquationOutputSpec) -> Result<Self, EquationError> {
+        let n = spec.outputs.len();
+        if spec.angles.len() != n {
+            return Err(EquationError::CountMismatch {
+                field: "outputs",
+                what: "output angle flags",
+                expected: spec.angles.len(),
+                found: n,
+                hint: "give one angle flag per output",
+            });
+        }
+        if !spec.names.is_empty() && spec.names.len() != n {
+            return Err(EquationError::CountMismatch {
+                field: "outputs",
+                what: "output names",
+                expected: spec.names.len(),
+                found: n,
+                hint: "give one name per output, or none",
+            });
+        }
+        let table = symbols((&spec.states, "state"), (&[], "control"), &spec.parameters)?;
+        let tape = compile("outputs", &spec.outputs, &table, (spec.states.len(), 0))?;
+        let names = if spec.names.is_empty() {
+            (0..n).map(|i| format!("y{i}")).collect()
+        } else {
+            spec.names.clone()
+        };
+        Ok(Self {
+            num_states: spec.states.len(),
+            tape,
+            names,
+            angles: spec.angles.clone(),
+        })
+    }
+
+    /// The number of states the outputs read.
+    pub fn num_states(&self) -> usize {
+        self.num_states
+    }
+
+    /// The number of outputs.
+    pub fn num_outputs(&self) -> usize {
+        self.names.len()
+    }
+
+    /// The noise-free outputs `h(x)` into `out`.
+    ///
+    /// # Panics
+    /// When a slice has the wrong length.
+    #[inline]
+    pub fn outputs<S: Scalar>(&self, x: &[S], out: &mut [S]) {
+        self.tape.eval_split(x, &[], out);
+    }
+
+    /// The output names.
+    pub fn output_names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The angle flag of each output.
+    pub fn angle_outputs(&self) -> &[bool] {
+        &self.angles
+    }
+
+    /// The compiled tape.
+    pub fn tape(&self) -> &Tape {
+        &self.tape
+    }
+}
+
+/// [`EquationOutputs`] with compile-time dimensions, implementing [`Measurement`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationMeasurement<const NX: usize, const NY: usize> {
+    outputs: EquationOutputs,
+    angles: [bool; NY],
+}
+
+impl<const NX: usize, const NY: usize> EquationMeasurement<NX, NY> {
+    /// Compiles `spec`; fails when it is invalid or of other dimensions.
+    pub fn new(spec: &EquationOutputSpec) -> Result<Self, EquationError> {
+        let outputs = EquationOutputs::new(spec)?;
+        for (what, expected, found) in [
+            ("states", NX, outputs.num_states),
+            ("outputs", NY, outputs.num_outputs()),
+        ] {
+            if expected != found {
+                return Err(EquationError::DimensionMismatch {
+                    what,
+                    expected,
+                    found,
+                });
+            }
+        }
+        let angles = std::array::from_fn(|i| outputs.angles[i]);
+        Ok(Self { outputs, angles })
+    }
+}
+
+impl<const NX: usize, const NY: usize> Measurement<NX, NY> for EquationMeasurement<NX, NY> {
+    #[inline]
+    fn measure<S: Scalar>(&self, x: &[S; NX]) -> [S; NY] {
+        let mut out = [S::zero(); NY];
+        self.outputs.outputs(x, &mut out);
+        out
+    }
+
+    fn angle_outputs(&self) -> [bool; NY] {
+        self.angles
+    }
+
+    fn output_names(&self) -> Vec<String> {
+        self.outputs.names.clone()
+    }
+}
