@@ -1,0 +1,573 @@
+//! Models written as equations against the same models written in Rust: values and
+//! automatic derivatives at random points, closed-loop MPC trajectories, sensors, discrete
+//! maps, the tape's simplifications, and every error class.
+
+mod common;
+
+use common::ad;
+use nalgebra::{Const, SMatrix, U1};
+use num_dual::Dual2SVec64;
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Uniform};
+use recede::model::equations::{
+    EquationDynamics, EquationError, EquationMap, EquationMeasurement, EquationModel,
+    EquationModelSpec, EquationOutputSpec, EquationOutputs, Equations, PoseSpec,
+};
+use recede::model::{
+    Discretized, Dynamics, Integrator, Measurement, PlanarPose, RangeBearing, RhsDerivatives,
+    Scalar, Unicycle,
+};
+use recede::mpc::Mpc;
+use recede::ocp::{Bounds, TrackingOcp};
+use recede::solver::SolverSettings;
+
+fn names(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+fn unicycle_spec() -> EquationModelSpec {
+    EquationModelSpec {
+        states: names(&["px", "py", "theta"]),
+        controls: names(&["v", "omega"]),
+        parameters: vec![],
+        equations: Equations::Rhs(names(&["v*cos(theta)", "v*sin(theta)", "omega"])),
+        angles: names(&["theta"]),
+        pose: Some(PoseSpec {
+            x: "px".into(),
+            y: "py".into(),
+            heading: Some("theta".into()),
+        }),
+    }
+}
+
+/// The acados getting-started pendulum on a cart, in Rust.
+struct Pendulum;
+
+const CART_M: f64 = 1.0;
+const POLE_M: f64 = 0.1;
+const G: f64 = 9.81;
+const POLE_L: f64 = 0.8;
+
+impl Dynamics<4, 1> for Pendulum {
+    fn rhs<S: Scalar>(&self, x: &[S; 4], u: &[S; 1]) -> [S; 4] {
+        let (s, c) = x[1].sin_cos();
+        let w2 = x[3] * x[3];
+        let den = -(c * c) * POLE_M + (CART_M + POLE_M);
+        [
+            x[2],
+            x[3],
+            (-(s * w2) * (POLE_M * POLE_L) + c * s * (POLE_M * G) + u[0]) / den,
+            (-(c * s * w2) * (POLE_M * POLE_L) + u[0] * c + s * ((CART_M + POLE_M) * G))
+                / (den * POLE_L),
+        ]
+    }
+}
+
+fn pendulum_spec() -> EquationModelSpec {
+    EquationModelSpec {
+        states: names(&["x", "theta", "v", "omega"]),
+        controls: names(&["F"]),
+        parameters: vec![
+            ("M".into(), CART_M),
+            ("m".into(), POLE_M),
+            ("g".into(), G),
+            ("l".into(), POLE_L),
+        ],
+        equations: Equations::Rhs(names(&[
+            "v",
+            "omega",
+            "(-m*l*sin(theta)*omega^2 + m*g*cos(theta)*sin(theta) + F) / (M + m - m*cos(theta)^2)",
+            "(-m*l*cos(theta)*sin(theta)*omega^2 + F*cos(theta) + (M + m)*g*sin(theta)) \
+             / (l*(M + m - m*cos(theta)^2))",
+        ])),
+        angles: names(&["theta"]),
+        pose: None,
+    }
+}
+
+fn max_diff<const NX: usize, const NU: usize>(
+    a: &RhsDerivatives<NX, NU>,
+    b: &RhsDerivatives<NX, NU>,
+) -> f64 {
+    let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1.0);
+    let mut worst = 0.0_f64;
+    for (p, q) in [
+        (a.f.as_slice(), b.f.as_slice()),
+        (a.fx.as_slice(), b.fx.as_slice()),
+        (a.fu.as_slice(), b.fu.as_slice()),
+        (a.hxx.as_slice(), b.hxx.as_slice()),
+        (a.hux.as_slice(), b.hux.as_slice()),
+        (a.huu.as_slice(), b.huu.as_slice()),
+    ] {
+        for (x, y) in p.iter().zip(q) {
+            worst = worst.max(rel(*x, *y));
+        }
+    }
+    worst
+}
+
+/// Equation model and Rust model agree in value, Jacobians and weighted Hessians (all by
+/// AD of `rhs`) to 1e-12 at 300 random points.
+fn agree<A: Dynamics<NX, NU>, B: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
+    eq: &A,
+    rust: &B,
+    x_range: [(f64, f64); NX],
+    u_range: [(f64, f64); NU],
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut draw = |lo: f64, hi: f64| Uniform::new(lo, hi).unwrap().sample(&mut rng);
+    for _ in 0..300 {
+        let x: [f64; NX] = std::array::from_fn(|i| draw(x_range[i].0, x_range[i].1));
+        let u: [f64; NU] = std::array::from_fn(|i| draw(u_range[i].0, u_range[i].1));
+        let w: [f64; NX] = std::array::from_fn(|_| draw(-2.0, 2.0));
+        let d = max_diff(&ad(eq, &x, &u, &w), &ad(rust, &x, &u, &w));
+        assert!(d <= 1e-12, "at x={x:?} u={u:?}: {d:e}");
+        let (fe, fr) = (eq.rhs(&x, &u), rust.rhs(&x, &u));
+        for i in 0..NX {
+            assert!((fe[i] - fr[i]).abs() <= 1e-12 * fr[i].abs().max(1.0));
+        }
+    }
+}
+
+#[test]
+fn unicycle_equations_match_the_builtin_rhs_and_its_derivatives() {
+    let eq = EquationDynamics::<3, 2>::new(&unicycle_spec()).unwrap();
+    agree(
+        &eq,
+        &Unicycle,
+        [(-4.0, 4.0), (-4.0, 4.0), (-3.5, 3.5)],
+        [(-1.0, 1.0), (-1.0, 1.0)],
+    );
+    assert_eq!(eq.angle_states(), Unicycle.angle_states());
+    assert_eq!(eq.state_names(), Unicycle.state_names());
+    assert_eq!(eq.control_names(), Unicycle.control_names());
+    assert_eq!(eq.planar_pose(), Unicycle.planar_pose());
+}
+
+#[test]
+fn pendulum_equations_match_the_same_model_in_rust() {
+    let eq = EquationDynamics::<4, 1>::new(&pendulum_spec()).unwrap();
+    agree(
+        &eq,
+        &Pendulum,
+        [(-2.0, 2.0), (-3.5, 3.5), (-2.0, 2.0), (-4.0, 4.0)],
+        [(-20.0, 20.0)],
+    );
+    assert_eq!(eq.angle_states(), [false, true, false, false]);
+    // Parameters fold (m*l, m*g, M + m, (M + m)*g are constants) and sin(theta),
+    // cos(theta), omega^2 and the denominator are computed once: 22 instructions remain,
+    // one per distinct operation on a state or the input.
+    let tape = eq.model().tape();
+    assert_eq!(tape.len(), 22);
+}
+
+/// The seed MPC (T = 0.1, N = 30, Euler, Q = diag(1, 5, 0.5), R = diag(0.05, 0.05), speed
+/// and turn-rate bounds) driving the robot from [0.3, 0.2, 0] for 50 steps.
+fn seed_loop<M: Dynamics<3, 2> + Clone>(model: M) -> Vec<([f64; 3], [f64; 2])> {
+    let d = Discretized::new(model, 0.1, Integrator::Euler);
+    let mut ocp = TrackingOcp::new(
+        d.clone(),
+        30,
+        [3.5, 3.5, 0.0],
+        [0.0; 2],
+        [1.0, 5.0, 0.5],
+        [0.05, 0.05],
+    );
+    ocp.state_bounds = Bounds::new([-4.0, -4.0, f64::NEG_INFINITY], [4.0, 4.0, f64::INFINITY]);
+    let w = std::f64::consts::FRAC_PI_4;
+    ocp.control_bounds = Bounds::new([-0.6, -w], [0.6, w]);
+    let mut mpc = Mpc::new(ocp, SolverSettings::default()).unwrap();
+    let mut x = [0.3, 0.2, 0.0];
+    let mut out = Vec::new();
+    for _ in 0..50 {
+        let step = mpc.step(x);
+        assert!(step.info.status.is_usable(), "{:?}", step.info);
+        out.push((x, step.control));
+        x = d.step(&x, &step.control);
+    }
+    out
+}
+
+#[test]
+fn unicycle_equations_give_the_builtin_closed_loop_trajectory() {
+    let eq = EquationDynamics::<3, 2>::new(&unicycle_spec()).unwrap();
+    let (a, b) = (seed_loop(eq), seed_loop(Unicycle));
+    let mut worst = 0.0_f64;
+    for (k, ((xa, ua), (xb, ub))) in a.iter().zip(&b).enumerate() {
+        for i in 0..3 {
+            worst = worst.max((xa[i] - xb[i]).abs());
+        }
+        for i in 0..2 {
+            worst = worst.max((ua[i] - ub[i]).abs());
+        }
+        assert!(worst <= 1e-9, "step {k}: {xa:?} {ua:?} vs {xb:?} {ub:?}");
+    }
+    // The loop goes somewhere: the robot has moved well towards the goal.
+    let last = a.last().unwrap().0;
+    assert!(last[0] > 1.5 && last[1] > 1.5, "{last:?}");
+    eprintln!("equation vs built-in unicycle over 50 steps: max diff {worst:.1e}");
+}
+
+#[test]
+fn range_bearing_as_equations_matches_the_builtin_sensor() {
+    let spec = EquationOutputSpec {
+        states: names(&["px", "py", "theta"]),
+        parameters: vec![],
+        outputs: names(&["sqrt(px^2 + py^2)", "atan2(py, px)"]),
+        names: names(&["range", "bearing"]),
+        angles: vec![false, true],
+    };
+    let eq = EquationMeasurement::<3, 2>::new(&spec).unwrap();
+    let rb = RangeBearing::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let dist = Uniform::new(-4.0, 4.0).unwrap();
+    for _ in 0..200 {
+        let x: [f64; 3] = std::array::from_fn(|_| dist.sample(&mut rng));
+        let xd: [Dual2SVec64<3>; 3] =
+            std::array::from_fn(|i| Dual2SVec64::from_re(x[i]).derivative(i));
+        let (he, hr) = (eq.measure(&xd), rb.measure(&xd));
+        for j in 0..2 {
+            assert!((he[j].re - hr[j].re).abs() < 1e-12);
+            let g =
+                |d: &Dual2SVec64<3>| -> SMatrix<f64, 1, 3> { d.v1.unwrap_generic(U1, Const::<3>) };
+            let h = |d: &Dual2SVec64<3>| -> SMatrix<f64, 3, 3> {
+                d.v2.unwrap_generic(Const::<3>, Const::<3>)
+            };
+            assert!((g(&he[j]) - g(&hr[j])).amax() < 1e-12);
+            assert!((h(&he[j]) - h(&hr[j])).amax() < 1e-12);
+        }
+    }
+    assert_eq!(eq.angle_outputs(), rb.angle_outputs());
+    assert_eq!(eq.output_names(), ["range", "bearing"]);
+    // The run-time form: the same numbers through a slice.
+    let outputs = EquationOutputs::new(&spec).unwrap();
+    let mut y = [0.0; 2];
+    outputs.outputs(&[3.0, 4.0, 0.0], &mut y);
+    assert_eq!(y, [5.0, 4.0f64.atan2(3.0)]);
+    assert_eq!(outputs.angle_outputs(), [false, true]);
+}
+
+#[test]
+fn discrete_next_equations_are_the_euler_map() {
+    let spec = EquationModelSpec {
+        equations: Equations::Next(names(&[
+            "px + T*v*cos(theta)",
+            "py + T*v*sin(theta)",
+            "theta + T*omega",
+        ])),
+        parameters: vec![("T".into(), 0.1)],
+        ..unicycle_spec()
+    };
+    let map = EquationMap::<3, 2>::new(&spec).unwrap();
+    let euler = Discretized::new(Unicycle, 0.1, Integrator::Euler);
+    let (x, u): ([f64; 3], [f64; 2]) = ([1.0, -0.5, 2.0], [0.4, -0.3]);
+    let (a, b) = (map.next(&x, &u), euler.step(&x, &u));
+    for i in 0..3 {
+        assert!((a[i] - b[i]).abs() < 1e-15);
+    }
+    assert!(map.model().is_discrete());
+    // A discrete spec is not continuous dynamics, and the reverse.
+    assert!(matches!(
+        EquationDynamics::<3, 2>::new(&spec),
+        Err(EquationError::WrongKind { .. })
+    ));
+    assert!(matches!(
+        EquationMap::<3, 2>::new(&unicycle_spec()),
+        Err(EquationError::WrongKind { .. })
+    ));
+}
+
+/// Evaluates one expression of `x` (state `x`, control `u`) as a dual number.
+fn eval1(text: &str, x: f64) -> (f64, f64, f64) {
+    let spec = EquationModelSpec {
+        states: names(&["x"]),
+        controls: names(&["u"]),
+        parameters: vec![("k".into(), 3.0)],
+        equations: Equations::Rhs(vec![text.into()]),
+        angles: vec![],
+        pose: None,
+    };
+    let m = EquationModel::new(&spec).unwrap();
+    let xd = [Dual2SVec64::<1>::from_re(x).derivative(0)];
+    let mut out = [Dual2SVec64::<1>::from_re(0.0)];
+    m.eval(&xd, &[Dual2SVec64::from_re(0.0)], &mut out);
+    let g: SMatrix<f64, 1, 1> = out[0].v1.unwrap_generic(U1, Const::<1>);
+    let h: SMatrix<f64, 1, 1> = out[0].v2.unwrap_generic(Const::<1>, Const::<1>);
+    (out[0].re, g[0], h[0])
+}
+
+#[test]
+fn operators_functions_and_constants() {
+    let close = |a: (f64, f64, f64), b: (f64, f64, f64)| {
+        assert!(
+            (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12 && (a.2 - b.2).abs() < 1e-12,
+            "{a:?} vs {b:?}"
+        );
+    };
+    // Integer powers of a negative number, with exact derivatives.
+    close(eval1("x^2", -2.0), (4.0, -4.0, 2.0));
+    close(eval1("x**3", -2.0), (-8.0, 12.0, -12.0));
+    close(eval1("x^-1", -2.0), (-0.5, -0.25, -0.25));
+    close(eval1("-x^2", 3.0), (-9.0, -6.0, -2.0));
+    close(eval1("2^3^2 + 0*x", 1.0), (512.0, 0.0, 0.0));
+    close(eval1("pow(x, 0.5)", 4.0), (2.0, 0.25, -1.0 / 32.0));
+    close(
+        eval1("x^x", 2.0),
+        (
+            4.0,
+            4.0 * (2f64.ln() + 1.0),
+            4.0 * ((2f64.ln() + 1.0).powi(2) + 0.5),
+        ),
+    );
+    close(eval1("k*x - k/x", 2.0), (6.0 - 1.5, 3.0 + 0.75, -0.75));
+    close(
+        eval1("exp(x) * e / exp(1)", 0.5),
+        (0.5f64.exp(), 0.5f64.exp(), 0.5f64.exp()),
+    );
+    close(eval1("log(x) + ln(x)", 2.0), (2.0 * 2f64.ln(), 1.0, -0.5));
+    close(eval1("sqrt(x)", 4.0), (2.0, 0.25, -1.0 / 32.0));
+    close(eval1("abs(x)", -2.0), (2.0, -1.0, 0.0));
+    close(eval1("min(x, 1) + max(x, 1)", 3.0), (4.0, 1.0, 0.0));
+    close(eval1("hypot(x, 4)", 3.0), (5.0, 0.6, 16.0 / 125.0));
+    close(eval1("atan2(x, 1) - atan(x)", 0.7), (0.0, 0.0, 0.0));
+    close(eval1("sin(pi/2 + 0*x)", 1.0), (1.0, 0.0, 0.0));
+    close(eval1("tanh(x) - sinh(x)/cosh(x)", 0.3), (0.0, 0.0, 0.0));
+    close(
+        eval1("asin(x) + acos(x)", 0.3),
+        (std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+    );
+    close(eval1("tan(x) - sin(x)/cos(x)", 0.3), (0.0, 0.0, 0.0));
+    close(eval1("(1 - 2 - 3) * x", 1.0), (-4.0, -4.0, 0.0));
+    close(eval1("+x - -x", 1.5), (3.0, 2.0, 0.0));
+}
+
+#[test]
+fn the_tape_folds_parameters_shares_subexpressions_and_reuses_registers() {
+    let spec = EquationModelSpec {
+        states: names(&["a", "b"]),
+        controls: names(&["u"]),
+        parameters: vec![("k".into(), 2.0), ("c".into(), 0.5)],
+        equations: Equations::Rhs(names(&[
+            // k*c*(k + 1) folds to 3: one multiplication by a constant.
+            "k*c*(k + 1)*a",
+            // sin(a) once; the sum is shared between the two equations.
+            "sin(a)*sin(a) + (a + b) + (b + a)*u",
+        ])),
+        angles: vec![],
+        pose: None,
+    };
+    let m = EquationModel::new(&spec).unwrap();
+    // 3*a, sin(a), sin^2, a+b, (a+b)*u, sum, sum: 7 at most.
+    assert!(m.tape().len() <= 7, "{} instructions", m.tape().len());
+    assert!(
+        m.tape().registers() <= 4,
+        "{} registers",
+        m.tape().registers()
+    );
+    let mut out = [0.0f64; 2];
+    m.eval(&[0.7, -0.2], &[1.5], &mut out);
+    assert!((out[0] - 2.1).abs() < 1e-15);
+    let want = 0.7f64.sin().powi(2) + 0.5 + 0.5 * 1.5;
+    assert!((out[1] - want).abs() < 1e-15);
+    // An output that is an input or a constant needs no instruction at all.
+    let id = EquationModel::new(&EquationModelSpec {
+        equations: Equations::Rhs(names(&["b", "k*c"])),
+        ..spec
+    })
+    .unwrap();
+    assert!(id.tape().is_empty());
+    id.eval(&[0.7, -0.2], &[1.5], &mut out);
+    assert_eq!(out, [-0.2, 1.0]);
+}
+
+fn err(spec: &EquationModelSpec) -> EquationError {
+    EquationModel::new(spec).expect_err("the spec is invalid")
+}
+
+#[test]
+fn errors_name_the_equation_and_column() {
+    let bicycle = |rhs: &[&str]| EquationModelSpec {
+        states: names(&["px", "py", "theta", "delta"]),
+        controls: names(&["v", "delta_rate"]),
+        parameters: vec![("wheelbase".into(), 0.3)],
+        equations: Equations::Rhs(names(rhs)),
+        angles: names(&["theta"]),
+        pose: None,
+    };
+    let ok = [
+        "v*cos(theta)",
+        "v*sin(theta)",
+        "v*tan(delta)/wheelbase",
+        "delta_rate",
+    ];
+    assert!(EquationModel::new(&bicycle(&ok)).is_ok());
+
+    let e = err(&bicycle(&[ok[0], ok[1], "v*tan(delta)/L", ok[3]]));
+    assert!(matches!(e, EquationError::UnknownSymbol { ref name, .. } if name == "L"));
+    assert_eq!(
+        e.to_string(),
+        "rhs[2] (\"v*tan(delta)/L\"), column 14: unknown symbol 'L'"
+    );
+
+    let e = err(&bicycle(&[ok[0], "v*sin(theta, 1)", ok[2], ok[3]]));
+    assert!(matches!(
+        e,
+        EquationError::WrongArity { expected: 1, found: 2, ref at, .. } if at.column == 3 && at.index == 1
+    ));
+    assert_eq!(
+        e.to_string(),
+        "rhs[1] (\"v*sin(theta, 1)\"), column 3: sin() takes 1 argument, found 2"
+    );
+    let e = err(&bicycle(&[ok[0], ok[1], ok[2], "atan2(v)"]));
+    assert!(
+        e.to_string()
+            .ends_with("column 1: atan2() takes 2 arguments, found 1"),
+        "{e}"
+    );
+
+    let e = err(&bicycle(&[ok[0], ok[1], ok[2], "sine(v)"]));
+    assert!(matches!(e, EquationError::UnknownFunction { ref name, .. } if name == "sine"));
+
+    let e = err(&bicycle(&[ok[0], ok[1], "v*tan(delta/wheelbase", ok[3]]));
+    assert!(matches!(e, EquationError::Syntax { ref at, .. } if at.column == 22 && at.index == 2));
+    assert!(
+        e.to_string()
+            .starts_with("rhs[2] (\"v*tan(delta/wheelbase\"), column 22: syntax error"),
+        "{e}"
+    );
+    let e = err(&bicycle(&["v*cos(theta)) ", ok[1], ok[2], ok[3]]));
+    assert!(matches!(e, EquationError::Syntax { ref at, .. } if at.column == 13));
+
+    let e = err(&bicycle(&ok[..3]));
+    assert_eq!(
+        e,
+        EquationError::CountMismatch {
+            field: "rhs",
+            what: "states",
+            expected: 4,
+            found: 3,
+            hint: "every state needs exactly one equation, in state order",
+        }
+    );
+    assert_eq!(
+        e.to_string(),
+        "4 states but 3 rhs equations: every state needs exactly one equation, in state order"
+    );
+
+    let mut twice = bicycle(&ok);
+    twice.controls[1] = "delta".into();
+    let e = err(&twice);
+    assert_eq!(
+        e.to_string(),
+        "'delta' is declared twice (as a state and as a control)"
+    );
+    let mut twice = bicycle(&ok);
+    twice.parameters.push(("wheelbase".into(), 0.4));
+    assert!(matches!(
+        err(&twice),
+        EquationError::DuplicateName {
+            first: "parameter",
+            second: "parameter",
+            ..
+        }
+    ));
+
+    let mut reserved = bicycle(&ok);
+    reserved.parameters.push(("pi".into(), 3.0));
+    assert!(matches!(err(&reserved), EquationError::ReservedName { .. }));
+    let mut invalid = bicycle(&ok);
+    invalid.states[0] = "p x".into();
+    assert!(matches!(
+        err(&invalid),
+        EquationError::InvalidName { kind: "state", .. }
+    ));
+    let mut nan = bicycle(&ok);
+    nan.parameters[0].1 = f64::NAN;
+    assert!(matches!(
+        err(&nan),
+        EquationError::NonFiniteParameter { .. }
+    ));
+    let mut angle = bicycle(&ok);
+    angle.angles = names(&["phi"]);
+    assert_eq!(
+        err(&angle).to_string(),
+        "angle 'phi' is not a declared state"
+    );
+    let mut pose = bicycle(&ok);
+    pose.pose = Some(PoseSpec {
+        x: "px".into(),
+        y: "y".into(),
+        heading: None,
+    });
+    assert_eq!(err(&pose).to_string(), "pose y 'y' is not a declared state");
+
+    // The Rust type's dimensions must match the spec's.
+    assert_eq!(
+        EquationDynamics::<3, 2>::new(&bicycle(&ok)).unwrap_err(),
+        EquationError::DimensionMismatch {
+            what: "states",
+            expected: 3,
+            found: 4
+        }
+    );
+    let car = EquationDynamics::<4, 2>::new(&bicycle(&ok)).unwrap();
+    assert_eq!(car.planar_pose(), None);
+    let with_pose = EquationModelSpec {
+        pose: Some(PoseSpec {
+            x: "px".into(),
+            y: "py".into(),
+            heading: Some("theta".into()),
+        }),
+        ..bicycle(&ok)
+    };
+    let car = EquationDynamics::<4, 2>::new(&with_pose).unwrap();
+    assert_eq!(
+        car.planar_pose(),
+        Some(PlanarPose {
+            x: 0,
+            y: 1,
+            heading: Some(2)
+        })
+    );
+}
+
+#[test]
+fn output_errors() {
+    let spec = EquationOutputSpec {
+        states: names(&["px", "py"]),
+        parameters: vec![("lx".into(), 1.0)],
+        outputs: names(&["px - lx", "py - ly"]),
+        names: vec![],
+        angles: vec![false, false],
+    };
+    let e = EquationOutputs::new(&spec).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "outputs[1] (\"py - ly\"), column 6: unknown symbol 'ly'"
+    );
+    let flags = EquationOutputSpec {
+        angles: vec![false],
+        ..spec.clone()
+    };
+    assert!(matches!(
+        EquationOutputs::new(&flags).unwrap_err(),
+        EquationError::CountMismatch {
+            field: "outputs",
+            ..
+        }
+    ));
+    let ok = EquationOutputSpec {
+        outputs: names(&["px - lx", "py"]),
+        ..spec
+    };
+    let outputs = EquationOutputs::new(&ok).unwrap();
+    assert_eq!(outputs.output_names(), ["y0", "y1"]);
+    assert!(matches!(
+        EquationMeasurement::<2, 3>::new(&ok).unwrap_err(),
+        EquationError::DimensionMismatch {
+            what: "outputs",
+            ..
+        }
+    ));
+}
