@@ -155,11 +155,11 @@ fn pendulum_equations_match_the_same_model_in_rust() {
         [(-20.0, 20.0)],
     );
     assert_eq!(eq.angle_states(), [false, true, false, false]);
-    // Parameters fold (m*l, m*g, M + m, (M + m)*g are constants) and sin(theta),
-    // cos(theta), omega^2 and the denominator are computed once: 22 instructions remain,
-    // one per distinct operation on a state or the input.
+    // Parameters fold (m*l, m*g, M + m, (M + m)*g are constants), omega^2 and the
+    // denominator are computed once, and sin(theta), cos(theta) are one SinCos: 21
+    // instructions remain, one per distinct operation on a state or the input.
     let tape = eq.model().tape();
-    assert_eq!(tape.len(), 22);
+    assert_eq!(tape.len(), 21);
 }
 
 /// The seed MPC (T = 0.1, N = 30, Euler, Q = diag(1, 5, 0.5), R = diag(0.05, 0.05), speed

@@ -101,13 +101,71 @@ impl Op {
     }
 }
 
-/// One instruction: `regs[dst] = op(a, b)` (`b` unused by one-argument ops).
+/// Where an executable instruction reads an operand: an input block, a register or an
+/// output already written.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Instr {
-    pub op: Op,
-    pub a: Arg,
-    pub b: Arg,
-    pub dst: u32,
+enum Src {
+    A(u32),
+    B(u32),
+    R(u32),
+    O(u32),
+}
+
+/// Where an instruction writes: a register, or straight into an output (a value that is an
+/// output needs no register and no copy at the end).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Dst {
+    R(u32),
+    O(u32),
+}
+
+/// An executable operation. Constant operands are part of the operation (a dual number
+/// times a constant is cheaper than a product of two dual numbers), and the frequent
+/// operations have their own variants; the rest share [`Code::Other`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Code {
+    Add(Src, Src),
+    Sub(Src, Src),
+    Mul(Src, Src),
+    Div(Src, Src),
+    AddC(Src, f64),
+    /// `x - c`.
+    SubC(Src, f64),
+    /// `c - x`.
+    CSub(f64, Src),
+    MulC(Src, f64),
+    /// `x / c`.
+    DivC(Src, f64),
+    /// `c / x`.
+    CDiv(f64, Src),
+    Neg(Src),
+    Powi(Src, i32),
+    PowfC(Src, f64),
+    Sin(Src),
+    Cos(Src),
+    /// Sine into `dst`, cosine into the given destination.
+    SinCos(Src, Dst),
+    Sqrt(Src),
+    /// A constant into a register (an operand of [`Code::Other`]).
+    Load(f64),
+    Other(Op, Src, Src),
+}
+
+/// One instruction: `dst = code(...)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Instr {
+    code: Code,
+    dst: Dst,
+}
+
+/// How an output gets its value after the instructions ran.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Out {
+    /// Already written by its instruction.
+    Written,
+    /// A copy of an input or of another output.
+    Src(Src),
+    Const(f64),
 }
 
 /// What a name resolves to while lowering.
@@ -121,95 +179,94 @@ pub(crate) enum Symbol {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tape {
     code: Vec<Instr>,
-    outputs: Vec<Arg>,
+    outputs: Vec<Out>,
     registers: usize,
     inputs_a: usize,
     inputs_b: usize,
 }
 
 #[inline(always)]
-fn get<S: Scalar>(arg: Arg, a: &[S], b: &[S], regs: &[S]) -> S {
-    match arg {
-        Arg::A(i) => a[i as usize],
-        Arg::B(i) => b[i as usize],
-        Arg::Reg(r) => regs[r as usize],
-        Arg::Const(c) => lift(c),
+fn at<'v, S>(src: Src, a: &'v [S], b: &'v [S], regs: &'v [S], out: &'v [S]) -> &'v S {
+    match src {
+        Src::A(i) => &a[i as usize],
+        Src::B(i) => &b[i as usize],
+        Src::R(r) => &regs[r as usize],
+        Src::O(i) => &out[i as usize],
     }
 }
 
 #[inline(always)]
-fn apply<S: Scalar>(ins: &Instr, a: &[S], b: &[S], regs: &[S]) -> S {
-    let x = || get(ins.a, a, b, regs);
-    let y = || get(ins.b, a, b, regs);
-    match ins.op {
-        Op::Add => match (ins.a, ins.b) {
-            (_, Arg::Const(c)) => x() + c,
-            (Arg::Const(c), _) => y() + c,
-            _ => x() + y(),
-        },
-        Op::Sub => match (ins.a, ins.b) {
-            (_, Arg::Const(c)) => x() - c,
-            (Arg::Const(c), _) => -y() + c,
-            _ => x() - y(),
-        },
-        Op::Mul => match (ins.a, ins.b) {
-            (_, Arg::Const(c)) => x() * c,
-            (Arg::Const(c), _) => y() * c,
-            _ => x() * y(),
-        },
-        Op::Div => match (ins.a, ins.b) {
-            (_, Arg::Const(c)) => x() / c,
-            (Arg::Const(c), _) => y().recip() * c,
-            _ => x() / y(),
-        },
-        Op::Neg => -x(),
-        Op::Powi(n) => x().powi(n),
-        Op::Powf => match ins.b {
-            Arg::Const(c) => x().powf(c),
-            _ => x().powd(y()),
-        },
-        Op::Powd => x().powd(y()),
-        Op::Sin => x().sin(),
-        Op::Cos => x().cos(),
-        Op::Tan => x().tan(),
-        Op::Asin => x().asin(),
-        Op::Acos => x().acos(),
-        Op::Atan => x().atan(),
-        Op::Atan2 => x().atan2(y()),
-        Op::Sinh => x().sinh(),
-        Op::Cosh => x().cosh(),
-        Op::Tanh => x().tanh(),
-        Op::Exp => x().exp(),
-        Op::Ln => x().ln(),
-        Op::Sqrt => x().sqrt(),
+fn store<S>(dst: Dst, v: S, regs: &mut [S], out: &mut [S]) {
+    match dst {
+        Dst::R(r) => regs[r as usize] = v,
+        Dst::O(i) => out[i as usize] = v,
+    }
+}
+
+fn is_binary(op: Op) -> bool {
+    matches!(
+        op,
+        Op::Add
+            | Op::Sub
+            | Op::Mul
+            | Op::Div
+            | Op::Powf
+            | Op::Powd
+            | Op::Atan2
+            | Op::Min
+            | Op::Max
+            | Op::Hypot
+    )
+}
+
+/// Any operation on values (`y` is ignored by one-argument operations): constant folding
+/// uses it with `f64`, and evaluation for the less frequent functions.
+#[inline(never)]
+fn eval_op<S: Scalar>(op: Op, x: &S, y: &S) -> S {
+    match op {
+        Op::Add => *x + y,
+        Op::Sub => *x - y,
+        Op::Mul => *x * y,
+        Op::Div => *x / y,
+        Op::Neg => -*x,
+        Op::Powi(n) => x.powi(n),
+        Op::Powf => x.powf(y.re()),
+        Op::Powd => x.powd(*y),
+        Op::Sin => x.sin(),
+        Op::Cos => x.cos(),
+        Op::Tan => x.tan(),
+        Op::Asin => x.asin(),
+        Op::Acos => x.acos(),
+        Op::Atan => x.atan(),
+        Op::Atan2 => x.atan2(*y),
+        Op::Sinh => x.sinh(),
+        Op::Cosh => x.cosh(),
+        Op::Tanh => x.tanh(),
+        Op::Exp => x.exp(),
+        Op::Ln => x.ln(),
+        Op::Sqrt => x.sqrt(),
         Op::Abs => {
-            let v = x();
-            if v.re() < 0.0 {
-                -v
+            if x.re() < 0.0 {
+                -*x
             } else {
-                v
+                *x
             }
         }
         Op::Min => {
-            let (p, q) = (x(), y());
-            if q.re() < p.re() {
-                q
+            if y.re() < x.re() {
+                *y
             } else {
-                p
+                *x
             }
         }
         Op::Max => {
-            let (p, q) = (x(), y());
-            if q.re() > p.re() {
-                q
+            if y.re() > x.re() {
+                *y
             } else {
-                p
+                *x
             }
         }
-        Op::Hypot => {
-            let (p, q) = (x(), y());
-            (p * p + q * q).sqrt()
-        }
+        Op::Hypot => (*x * x + *y * y).sqrt(),
     }
 }
 
@@ -262,7 +319,9 @@ impl Tape {
             "tape dimensions"
         );
         match self.registers {
-            0..=4 => self.run::<S, 4>(a, b, out),
+            0 => self.exec(a, b, &mut [], out),
+            1..=2 => self.run::<S, 2>(a, b, out),
+            3..=4 => self.run::<S, 4>(a, b, out),
             5..=8 => self.run::<S, 8>(a, b, out),
             9..=16 => self.run::<S, 16>(a, b, out),
             17..=32 => self.run::<S, 32>(a, b, out),
@@ -283,11 +342,44 @@ impl Tape {
     #[inline]
     fn exec<S: Scalar>(&self, a: &[S], b: &[S], regs: &mut [S], out: &mut [S]) {
         for ins in &self.code {
-            let v = apply(ins, a, b, regs);
-            regs[ins.dst as usize] = v;
+            if let Code::SinCos(p, cos_dst) = ins.code {
+                let (sin, cos) = at(p, a, b, regs, out).sin_cos();
+                store(ins.dst, sin, regs, out);
+                store(cos_dst, cos, regs, out);
+                continue;
+            }
+            let v = {
+                let (r, o) = (&*regs, &*out);
+                let x = |s: Src| at(s, a, b, r, o);
+                match ins.code {
+                    Code::Add(p, q) => *x(p) + x(q),
+                    Code::Sub(p, q) => *x(p) - x(q),
+                    Code::Mul(p, q) => *x(p) * x(q),
+                    Code::Div(p, q) => *x(p) / x(q),
+                    Code::AddC(p, c) => *x(p) + c,
+                    Code::SubC(p, c) => *x(p) - c,
+                    Code::CSub(c, p) => -*x(p) + c,
+                    Code::MulC(p, c) => *x(p) * c,
+                    Code::DivC(p, c) => *x(p) / c,
+                    Code::CDiv(c, p) => x(p).recip() * c,
+                    Code::Neg(p) => -*x(p),
+                    Code::Powi(p, n) => x(p).powi(n),
+                    Code::PowfC(p, c) => x(p).powf(c),
+                    Code::Sin(p) | Code::SinCos(p, _) => x(p).sin(),
+                    Code::Cos(p) => x(p).cos(),
+                    Code::Sqrt(p) => x(p).sqrt(),
+                    Code::Load(c) => lift(c),
+                    Code::Other(op, p, q) => eval_op(op, x(p), x(q)),
+                }
+            };
+            store(ins.dst, v, regs, out);
         }
-        for (o, arg) in out.iter_mut().zip(&self.outputs) {
-            *o = get(*arg, a, b, regs);
+        for (i, src) in self.outputs.iter().enumerate() {
+            match *src {
+                Out::Written => {}
+                Out::Src(s) => out[i] = *at(s, a, b, regs, out),
+                Out::Const(c) => out[i] = lift(c),
+            }
         }
     }
 }
@@ -324,24 +416,10 @@ impl<'s> TapeBuilder<'s> {
     }
 
     fn node(&mut self, op: Op, a: Arg, b: Arg) -> Arg {
-        let unary = !matches!(
-            op,
-            Op::Add
-                | Op::Sub
-                | Op::Mul
-                | Op::Div
-                | Op::Powf
-                | Op::Powd
-                | Op::Atan2
-                | Op::Min
-                | Op::Max
-                | Op::Hypot
-        );
-        let b = if unary { Arg::Const(0.0) } else { b };
+        let b = if is_binary(op) { b } else { Arg::Const(0.0) };
         // Fold constants: every operand known.
-        if let (Arg::Const(_), Arg::Const(_)) = (a, b) {
-            let ins = Instr { op, a, b, dst: 0 };
-            return Arg::Const(apply::<f64>(&ins, &[], &[], &[]));
+        if let (Arg::Const(x), Arg::Const(y)) = (a, b) {
+            return Arg::Const(eval_op::<f64>(op, &x, &y));
         }
         // Identities that keep derivatives exact.
         match (op, a, b) {
@@ -461,55 +539,179 @@ impl<'s> TapeBuilder<'s> {
                 last_use[*r as usize] = Some(LIVE);
             }
         }
-        let mut slot = vec![0u32; n];
-        let mut free: Vec<u32> = Vec::new();
-        let mut registers = 0u32;
+        // Pair sin(a) and cos(a) of the same operand into one SinCos at the first of them.
+        let mut trig: HashMap<(u8, u64), [Option<usize>; 2]> = HashMap::new();
+        for (j, (op, a, _)) in self.nodes.iter().enumerate() {
+            let which = match op {
+                Op::Sin => 0,
+                Op::Cos => 1,
+                _ => continue,
+            };
+            if last_use[j].is_some() {
+                trig.entry(a.key()).or_default()[which] = Some(j);
+            }
+        }
+        // For the first node of a pair: (sine node, cosine node); the second is skipped.
+        let mut pair: HashMap<usize, (usize, usize)> = HashMap::new();
+        let mut second = vec![false; n];
+        for [s, c] in trig.values() {
+            if let (Some(s), Some(c)) = (*s, *c) {
+                pair.insert(s.min(c), (s, c));
+                second[s.max(c)] = true;
+            }
+        }
+        // A node that is an output is written straight into its first output.
+        let mut first_output: Vec<Option<u32>> = vec![None; n];
+        for (i, arg) in self.outputs.iter().enumerate() {
+            if let Arg::Reg(r) = arg {
+                first_output[*r as usize].get_or_insert(i as u32);
+            }
+        }
+        let mut slot = vec![Src::R(0); n];
+        let mut regs = Registers::default();
+        let place = |j: usize, regs: &mut Registers| match first_output[j] {
+            Some(i) => (Src::O(i), Dst::O(i)),
+            None => {
+                let r = regs.take();
+                (Src::R(r), Dst::R(r))
+            }
+        };
         let mut code = Vec::with_capacity(n);
         for (j, &(op, a, b)) in self.nodes.iter().enumerate() {
             if last_use[j].is_none() {
                 continue; // dead (e.g. the base of `x^0`): never read
             }
-            let map = |arg: Arg| match arg {
-                Arg::Reg(r) => Arg::Reg(slot[r as usize]),
-                other => other,
+            let src = |arg: Arg| match arg {
+                Arg::A(i) => Ok(Src::A(i)),
+                Arg::B(i) => Ok(Src::B(i)),
+                Arg::Reg(r) => Ok(slot[r as usize]),
+                Arg::Const(c) => Err(c),
             };
-            let (pa, pb) = (map(a), map(b));
-            // Operands whose last use is this node free their registers first: the
+            let (sa, sb) = (src(a), src(b));
+            let fast = match (op, sa, sb) {
+                (Op::Add, Ok(x), Ok(y)) => Some(Code::Add(x, y)),
+                (Op::Add, Ok(x), Err(c)) | (Op::Add, Err(c), Ok(x)) => Some(Code::AddC(x, c)),
+                (Op::Sub, Ok(x), Ok(y)) => Some(Code::Sub(x, y)),
+                (Op::Sub, Ok(x), Err(c)) => Some(Code::SubC(x, c)),
+                (Op::Sub, Err(c), Ok(x)) => Some(Code::CSub(c, x)),
+                (Op::Mul, Ok(x), Ok(y)) => Some(Code::Mul(x, y)),
+                (Op::Mul, Ok(x), Err(c)) | (Op::Mul, Err(c), Ok(x)) => Some(Code::MulC(x, c)),
+                (Op::Div, Ok(x), Ok(y)) => Some(Code::Div(x, y)),
+                (Op::Div, Ok(x), Err(c)) => Some(Code::DivC(x, c)),
+                (Op::Div, Err(c), Ok(x)) => Some(Code::CDiv(c, x)),
+                (Op::Neg, Ok(x), _) => Some(Code::Neg(x)),
+                (Op::Powi(n), Ok(x), _) => Some(Code::Powi(x, n)),
+                (Op::Powf, Ok(x), Err(c)) => Some(Code::PowfC(x, c)),
+                (Op::Sin, Ok(x), _) => Some(Code::Sin(x)),
+                (Op::Cos, Ok(x), _) => Some(Code::Cos(x)),
+                (Op::Sqrt, Ok(x), _) => Some(Code::Sqrt(x)),
+                _ => None,
+            };
+            // Constant operands of the other operations are loaded into registers, taken
+            // before this node's operands are released so that they cannot collide.
+            let mut temps = Vec::new();
+            let mut load = |v: Result<Src, f64>, code: &mut Vec<Instr>| match v {
+                Ok(s) => s,
+                Err(c) => {
+                    let t = regs.take();
+                    code.push(Instr {
+                        code: Code::Load(c),
+                        dst: Dst::R(t),
+                    });
+                    temps.push(t);
+                    Src::R(t)
+                }
+            };
+            let ins = if second[j] {
+                None // computed (and given a register) by its SinCos
+            } else if let Some(c) = fast {
+                Some(c)
+            } else {
+                let x = load(sa, &mut code);
+                let y = if is_binary(op) {
+                    load(sb, &mut code)
+                } else {
+                    x
+                };
+                Some(Code::Other(op, x, y))
+            };
+            // Operands whose last use is this node release their registers first: an
             // instruction reads its operands before it writes its result.
             for arg in [a, b] {
                 if let Arg::Reg(r) = arg {
                     let r = r as usize;
-                    if last_use[r] == Some(j) && !free.contains(&slot[r]) {
-                        free.push(slot[r]);
+                    if let (Some(last), Src::R(reg)) = (last_use[r], slot[r]) {
+                        if last == j {
+                            regs.release(reg);
+                        }
                     }
                 }
             }
-            let dst = free.pop().unwrap_or_else(|| {
-                registers += 1;
-                registers - 1
-            });
-            slot[j] = dst;
+            for t in temps {
+                regs.release(t);
+            }
+            let Some(ins) = ins else { continue };
+            // A pair's first node is a sine or cosine of a non-constant operand (a constant's
+            // is folded): one evaluation gives both.
+            if let (Some(&(s, c)), Ok(x)) = (pair.get(&j), sa) {
+                let (src_s, dst_s) = place(s, &mut regs);
+                let (src_c, dst_c) = place(c, &mut regs);
+                slot[s] = src_s;
+                slot[c] = src_c;
+                code.push(Instr {
+                    code: Code::SinCos(x, dst_c),
+                    dst: dst_s,
+                });
+                continue;
+            }
+            let (src_j, dst_j) = place(j, &mut regs);
+            slot[j] = src_j;
             code.push(Instr {
-                op,
-                a: pa,
-                b: pb,
-                dst,
+                code: ins,
+                dst: dst_j,
             });
         }
         let outputs = self
             .outputs
             .iter()
-            .map(|arg| match arg {
-                Arg::Reg(r) => Arg::Reg(slot[*r as usize]),
-                other => *other,
+            .enumerate()
+            .map(|(i, arg)| match *arg {
+                Arg::A(k) => Out::Src(Src::A(k)),
+                Arg::B(k) => Out::Src(Src::B(k)),
+                Arg::Reg(r) if slot[r as usize] == Src::O(i as u32) => Out::Written,
+                Arg::Reg(r) => Out::Src(slot[r as usize]),
+                Arg::Const(c) => Out::Const(c),
             })
             .collect();
+        let registers = regs.count as usize;
         Tape {
             code,
             outputs,
-            registers: registers as usize,
+            registers,
             inputs_a,
             inputs_b,
+        }
+    }
+}
+
+/// The register file's allocator: released registers are reused first.
+#[derive(Default)]
+struct Registers {
+    free: Vec<u32>,
+    count: u32,
+}
+
+impl Registers {
+    fn take(&mut self) -> u32 {
+        self.free.pop().unwrap_or_else(|| {
+            self.count += 1;
+            self.count - 1
+        })
+    }
+
+    fn release(&mut self, r: u32) {
+        if !self.free.contains(&r) {
+            self.free.push(r);
         }
     }
 }
