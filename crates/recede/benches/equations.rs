@@ -5,7 +5,7 @@
 //!
 //! `cargo bench -p recede --bench equations`
 
-use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use criterion::{criterion_group, BatchSize, Criterion};
 use num_dual::{Dual2SVec64, HyperDualSVec64};
 use recede::model::equations::{EquationDynamics, EquationModel, EquationModelSpec, Equations};
 use recede::model::{Discretized, Dynamics, Integrator, Scalar, Unicycle};
@@ -13,7 +13,7 @@ use recede::mpc::Mpc;
 use recede::ocp::{Bounds, TrackingOcp};
 use recede::solver::SolverSettings;
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The built-in unicycle without its hand-written derivatives.
 #[derive(Clone, Copy)]
@@ -153,5 +153,47 @@ fn evaluations(c: &mut Criterion) {
     });
 }
 
+/// Interleaved warm and cold solves, the best of 300 each: on a shared, loaded machine the
+/// criterion groups above run one after the other under different load, so this prints the
+/// ratio measured under the same conditions.
+fn interleaved_ratio() {
+    let eq = EquationDynamics::<3, 2>::new(&unicycle_spec()).unwrap();
+    let (m_eq, x_eq) = warm_mpc(eq);
+    let (m_ad, x_ad) = warm_mpc(AdUnicycle);
+    let mut best = [f64::INFINITY; 4];
+    for _ in 0..300 {
+        for (i, reset) in [(0, false), (2, true)] {
+            let mut m = m_eq.clone();
+            if reset {
+                m.reset();
+            }
+            let t = Instant::now();
+            black_box(m.step(x_eq));
+            best[i] = best[i].min(t.elapsed().as_secs_f64());
+            let mut m = m_ad.clone();
+            if reset {
+                m.reset();
+            }
+            let t = Instant::now();
+            black_box(m.step(x_ad));
+            best[i + 1] = best[i + 1].min(t.elapsed().as_secs_f64());
+        }
+    }
+    for (label, e, r) in [("warm", best[0], best[1]), ("cold", best[2], best[3])] {
+        eprintln!(
+            "seed MPC {label}, best of 300 interleaved: equations {:.1} us, Rust (AD) {:.1} us, \
+             ratio {:.2}",
+            e * 1e6,
+            r * 1e6,
+            e / r
+        );
+    }
+}
+
 criterion_group!(benches, solves, evaluations);
-criterion_main!(benches);
+
+fn main() {
+    interleaved_ratio();
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -384,12 +384,15 @@ impl Tape {
     }
 }
 
+/// A node's identity for sharing: operation and operands.
+type NodeKey = ((u8, i32), (u8, u64), (u8, u64));
+
 /// Lowers expression trees into a [`Tape`]: constant folding, common subexpressions and
 /// register allocation.
 pub(crate) struct TapeBuilder<'s> {
     symbols: &'s HashMap<String, Symbol>,
     nodes: Vec<(Op, Arg, Arg)>,
-    shared: HashMap<((u8, i32), (u8, u64), (u8, u64)), Arg>,
+    shared: HashMap<NodeKey, Arg>,
     outputs: Vec<Arg>,
 }
 
@@ -424,9 +427,9 @@ impl<'s> TapeBuilder<'s> {
         // Identities that keep derivatives exact.
         match (op, a, b) {
             (Op::Add, x, Arg::Const(c)) | (Op::Add, Arg::Const(c), x) if c == 0.0 => return x,
-            (Op::Sub, x, Arg::Const(c)) if c == 0.0 => return x,
+            (Op::Sub, x, Arg::Const(0.0)) => return x,
             (Op::Mul, x, Arg::Const(c)) | (Op::Mul, Arg::Const(c), x) if c == 1.0 => return x,
-            (Op::Div, x, Arg::Const(c)) if c == 1.0 => return x,
+            (Op::Div, x, Arg::Const(1.0)) => return x,
             (Op::Powi(1), x, _) => return x,
             _ => {}
         }

@@ -1,0 +1,76 @@
+//! Evaluating an equation model allocates nothing: the register file lives on the stack.
+//! Counted with a global allocator that tallies allocations on this thread.
+
+use num_dual::{Dual2SVec64, HyperDualSVec64};
+use recede::model::equations::{EquationDynamics, EquationModelSpec, Equations};
+use recede::model::Dynamics;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+#[test]
+fn evaluation_does_not_allocate() {
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let spec = EquationModelSpec {
+        states: names(&["x", "theta", "v", "omega"]),
+        controls: names(&["F"]),
+        parameters: vec![
+            ("M".into(), 1.0),
+            ("m".into(), 0.1),
+            ("g".into(), 9.81),
+            ("l".into(), 0.8),
+        ],
+        equations: Equations::Rhs(names(&[
+            "v",
+            "omega",
+            "(-m*l*sin(theta)*omega^2 + m*g*cos(theta)*sin(theta) + F) / (M + m - m*cos(theta)^2)",
+            "(-m*l*cos(theta)*sin(theta)*omega^2 + F*cos(theta) + (M + m)*g*sin(theta)) \
+             / (l*(M + m - m*cos(theta)^2))",
+        ])),
+        angles: names(&["theta"]),
+        pose: None,
+    };
+    let model = EquationDynamics::<4, 1>::new(&spec).unwrap();
+    let x = [0.1, 0.4, -0.2, 0.3];
+    let xd: [Dual2SVec64<4>; 4] = std::array::from_fn(|i| Dual2SVec64::from_re(x[i]).derivative(i));
+    let ud = [Dual2SVec64::<4>::from_re(1.5)];
+    let xm: [HyperDualSVec64<4, 1>; 4] =
+        std::array::from_fn(|i| HyperDualSVec64::from_re(x[i]).derivative1(i));
+    let um = [HyperDualSVec64::<4, 1>::from_re(1.5).derivative2(0)];
+    let mut sum = 0.0;
+    let before = allocations();
+    for _ in 0..100 {
+        sum += model.rhs(&x, &[1.5])[2];
+        sum += model.rhs(&xd, &ud)[3].re;
+        sum += model.rhs(&xm, &um)[2].re;
+    }
+    let after = allocations();
+    assert!(sum.is_finite());
+    assert_eq!(after - before, 0, "allocations during 300 evaluations");
+    // The counter does count: building a model allocates.
+    let _again = EquationDynamics::<4, 1>::new(&spec).unwrap();
+    assert!(allocations() > after);
+}
