@@ -6,13 +6,17 @@
 //! - [`scenario_cmd`]: `recede scenario list | show | check`;
 //! - [`montecarlo`]: `recede montecarlo`, many seeds in parallel.
 //!
-//! Exit codes: 0 success, 2 bad input, 1 failure. Errors are printed as
-//! `error: <message>` on stderr; a panic is caught and reported the same way (exit 1).
+//! Exit codes: 0 success, 2 bad input, 1 failure, 130 interrupted (SIGINT, SIGTERM,
+//! SIGHUP: the unfinished output folder is removed first). Errors are printed as
+//! `error: <message>` on stderr, made readable by [`error::tidy`]; a panic is caught and
+//! reported the same way (exit 1). A closed stdout (`recede montecarlo | head`) is not an
+//! error: the command finishes its work and exits quietly.
 
 pub mod error;
 pub mod montecarlo;
 pub mod output;
 pub mod plan;
+pub mod preflight;
 pub mod run;
 pub mod run_folder;
 pub mod scenario_cmd;
@@ -38,7 +42,8 @@ noise, seed 0), prints a summary and writes runs/seed-seed0/ with the per-step C
 JSON, the noise, the scenario, figures, an animation and index.html.";
 
 const AFTER_HELP: &str = "\
-Exit codes: 0 success, 2 bad input (scenario, option, file), 1 failure.
+Exit codes: 0 success, 2 bad input (scenario, option, file), 1 failure (for montecarlo: a run
+failed), 130 interrupted (the unfinished output is removed).
 Run `recede <COMMAND> --help` for a command's options and examples.";
 
 /// The `recede` command line.
@@ -74,8 +79,30 @@ pub enum Command {
 /// Parses the arguments, runs the command and turns the outcome into an exit code.
 pub fn main() -> ExitCode {
     std::panic::set_hook(Box::new(|info| {
-        eprintln!("error: internal error (a bug in recede, please report it): {info}");
+        let text = info.to_string();
+        if text.contains("Broken pipe") {
+            // A print to a closed pipe: the reader has seen what it wanted.
+            recede_cli::atomic::remove_unfinished();
+            std::process::exit(i32::from(EXIT_OK));
+        }
+        let _ = writeln!(
+            std::io::stderr(),
+            "error: internal error (a bug in recede, please report it): {text}"
+        );
     }));
+    // On an interruption, remove the unfinished output before exiting (exit 130, as a
+    // shell reports SIGINT). Without a handler (it cannot be set twice) the default
+    // behaviour stays, and the next output to the same folder removes what is left.
+    let _ = ctrlc::set_handler(|| {
+        let removed = recede_cli::atomic::remove_unfinished();
+        let note = if removed > 0 {
+            "; the unfinished output was removed"
+        } else {
+            ""
+        };
+        let _ = writeln!(std::io::stderr(), "\nerror: interrupted{note}");
+        std::process::exit(EXIT_INTERRUPTED);
+    });
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         // Usage errors exit with 2, --help and --version with 0; clap prints them.
@@ -109,12 +136,15 @@ fn dispatch(command: &Command) -> Result<u8, CliError> {
             }
         }
         Command::Scenario(c) => scenario_cmd::execute(c).map(|()| EXIT_OK),
-        Command::Montecarlo(args) => montecarlo::execute(args).map(|()| EXIT_OK),
+        Command::Montecarlo(args) => montecarlo::execute(args),
     }
 }
 
+/// The exit code after an interruption (128 + SIGINT, as a shell reports it).
+pub const EXIT_INTERRUPTED: i32 = 130;
+
 fn report(e: &CliError) -> ExitCode {
-    eprintln!("error: {e}");
+    let _ = writeln!(std::io::stderr(), "error: {}", error::tidy(&e.message));
     ExitCode::from(e.exit_code())
 }
 

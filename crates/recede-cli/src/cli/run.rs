@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 use recede::scenario::{ReferenceKind, Scenario, DEFAULT_SCENARIO};
-use recede::sim::noise::{self, NoiseSource};
+use recede::sim::noise;
 use recede::sim::record::{RunSummary, StepRecord};
 use recede::sim::{self, LoopSettings, RunOutput, SimError};
 use recede_cli::report::{self, ReportContext};
@@ -98,10 +98,10 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     // Every input is checked before anything runs or is written.
     let loaded = source::load(&args.scenario)?;
     let scenario = &loaded.scenario;
+    super::preflight::check_resources(scenario, 1, 1, !args.no_plots)?;
     let (mut noise_source, origin) = match &args.noise {
         Some(path) => {
-            let replay = NoiseSource::replay_file(path)
-                .map_err(|e| CliError::bad_input(format!("--noise: {e}")))?;
+            let replay = source::replay_noise(path, scenario)?;
             let file = path.display().to_string();
             (replay, NoiseOrigin::Replay { file })
         }

@@ -1,9 +1,16 @@
-//! Where a scenario comes from: a built-in name or a TOML file.
+//! What the command line reads: a scenario (a built-in name or a TOML file) and a noise
+//! file to replay. Every file is read with a size cap (a scenario at [`MAX_SCENARIO_BYTES`],
+//! a noise file at what the run can use, [`max_noise_bytes`]), so `/dev/zero` or a huge file
+//! is refused with a message instead of filling the memory; text that is not UTF-8 is
+//! refused with the byte offset of the first bad byte; a noise file whose last line has no
+//! line end (cut short) is refused.
 
 use std::fmt;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use recede::scenario::{self, Scenario, ScenarioError};
+use recede::sim::noise::{self, NoiseSource};
 
 use super::error::CliError;
 
@@ -61,17 +68,98 @@ pub fn load(arg: &str) -> Result<LoadedScenario, CliError> {
         )));
     }
     // The same as `Scenario::from_file`, keeping the text to copy into the run folder.
-    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_capped(path, MAX_SCENARIO_BYTES, "scenario file")?;
     let scenario = Scenario::from_toml_str(&text).map_err(|error| ScenarioError::InFile {
         path: path.to_path_buf(),
         error: Box::new(error),
     })?;
+    super::preflight::check_capacity(&scenario)
+        .map_err(|e| CliError::bad_input(format!("{}: {e}", path.display())))?;
     Ok(LoadedScenario {
         scenario,
         text,
         origin: Origin::File(path.to_path_buf()),
     })
+}
+
+/// The largest scenario file read, in bytes (the built-in ones are about 4 kB).
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
+/// Bytes allowed per row of a noise file: a row recede writes is at most about 110 bytes
+/// (a step number and four floats in shortest round-trip form).
+pub const NOISE_BYTES_PER_ROW: u64 = 256;
+
+/// The largest noise file read for `scenario`: 256 bytes for each step it can take, and
+/// never less than 1 MiB (so a noise file of a longer run still replays).
+pub fn max_noise_bytes(scenario: &Scenario) -> u64 {
+    let rows = scenario.steps_limit() as u64 + 1;
+    rows.saturating_mul(NOISE_BYTES_PER_ROW)
+        .saturating_add(4096)
+        .max(1 << 20)
+}
+
+/// Reads the text file `path`, at most `cap` bytes; bad input if it is longer, cannot be
+/// read, or is not UTF-8 (with the offset of the first bad byte).
+pub fn read_capped(path: &Path, cap: u64, what: &str) -> Result<String, CliError> {
+    let shown = path.display();
+    let file = std::fs::File::open(path)
+        .map_err(|e| CliError::bad_input(format!("cannot read {what} {shown}: {e}")))?;
+    let mut bytes = Vec::new();
+    file.take(cap + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| CliError::bad_input(format!("cannot read {what} {shown}: {e}")))?;
+    if bytes.len() as u64 > cap {
+        return Err(CliError::bad_input(format!(
+            "{what} {shown} is larger than {} (the most recede reads for it); \
+             is it the right file?",
+            size(cap)
+        )));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let valid = &e.as_bytes()[..at];
+        let line = 1 + valid.iter().filter(|&&b| b == b'\n').count();
+        let column = 1 + valid.iter().rev().take_while(|&&b| b != b'\n').count();
+        CliError::bad_input(format!(
+            "{what} {shown} is not UTF-8 text: byte {at} (line {line}, column {column}) \
+             is {:#04x}",
+            e.as_bytes()[at]
+        ))
+    })
+}
+
+/// A byte count for a message: `1 MiB`, `2.5 GiB`.
+pub fn size(bytes: u64) -> String {
+    const UNITS: [&str; 5] = ["bytes", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = bytes as f64;
+    let mut unit = 0;
+    while v >= 1024.0 && unit + 1 < UNITS.len() {
+        v /= 1024.0;
+        unit += 1;
+    }
+    if unit == 0 {
+        format!("{bytes} bytes")
+    } else if v.fract() == 0.0 {
+        format!("{v} {}", UNITS[unit])
+    } else {
+        format!("{v:.1} {}", UNITS[unit])
+    }
+}
+
+/// Reads the noise file `path` for a replay of `scenario` (`--noise`): capped at
+/// [`max_noise_bytes`], UTF-8, ending with a line end, and parsed by the library.
+pub fn replay_noise(path: &Path, scenario: &Scenario) -> Result<NoiseSource, CliError> {
+    let shown = path.display();
+    let text = read_capped(path, max_noise_bytes(scenario), "noise file")
+        .map_err(|e| CliError::bad_input(format!("--noise: {e}")))?;
+    if !text.is_empty() && !text.ends_with('\n') {
+        let line = text.lines().count();
+        return Err(CliError::bad_input(format!(
+            "--noise: {shown}: line {line} has no line end, so the file looks cut short \
+             (recede ends every row with one); use the complete file"
+        )));
+    }
+    let rows = noise::parse_csv(&text)
+        .map_err(|e| CliError::bad_input(format!("--noise: {shown}: {e}")))?;
+    Ok(NoiseSource::Replay(rows))
 }

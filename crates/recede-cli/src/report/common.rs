@@ -507,30 +507,52 @@ pub(crate) fn finite_runs(
     runs
 }
 
+/// The largest magnitude an axis reaches: values beyond it (a position of 1e308 m) are off
+/// the chart, at its edge. It keeps every span finite and far from the float limits, where
+/// plotters' tick computation would never end.
+pub(crate) const AXIS_LIMIT: f64 = 1e15;
+
+/// An axis range every chart can use: finite, ordered, within `±AXIS_LIMIT`, and wider
+/// than a millionth of its magnitude (so that the tick steps are not lost in rounding).
+pub(crate) fn sane_range((lo, hi): (f64, f64)) -> (f64, f64) {
+    let (lo, hi) = match (lo.is_finite(), hi.is_finite()) {
+        (true, true) => (lo.min(hi), lo.max(hi)),
+        (true, false) => (lo, lo),
+        (false, true) => (hi, hi),
+        (false, false) => return (0.0, 1.0),
+    };
+    let lo = lo.clamp(-AXIS_LIMIT, AXIS_LIMIT);
+    let hi = hi.clamp(-AXIS_LIMIT, AXIS_LIMIT);
+    let magnitude = lo.abs().max(hi.abs());
+    if hi - lo > 1e-6 * magnitude && hi - lo > 1e-12 {
+        return (lo, hi);
+    }
+    let mid = 0.5 * (lo + hi);
+    let half = 0.05 * magnitude.max(1.0);
+    (mid - half, mid + half)
+}
+
 /// The range `[lo, hi]` of the finite values, padded by `pad` of its width on both sides;
-/// a single value gets a unit-wide window, no value `[0, 1]`.
+/// a single value gets a unit-wide window, no value `[0, 1]`; always a [`sane_range`].
 pub(crate) fn padded_range(values: impl IntoIterator<Item = f64>, pad: f64) -> (f64, f64) {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for v in values {
         if v.is_finite() {
-            lo = lo.min(v);
-            hi = hi.max(v);
+            // Clamped first, so that the width below is finite.
+            lo = lo.min(v.clamp(-AXIS_LIMIT, AXIS_LIMIT));
+            hi = hi.max(v.clamp(-AXIS_LIMIT, AXIS_LIMIT));
         }
     }
     if !lo.is_finite() {
         return (0.0, 1.0);
     }
     let w = hi - lo;
-    if !(w * (1.0 + 2.0 * pad)).is_finite() {
-        // Values near the largest float: no padding (it would overflow).
-        return (lo, hi);
-    }
     if w <= 1e-12 * (1.0 + lo.abs()) {
         let half = 0.5 * lo.abs().max(1.0) * 0.1 + 0.05;
-        return (lo - half, hi + half);
+        return sane_range((lo - half, hi + half));
     }
-    (lo - pad * w, hi + pad * w)
+    sane_range((lo - pad * w, hi + pad * w))
 }
 
 /// Clips the segment `a`-`b` to the box `[x0, x1] x [y0, y1]` (Liang-Barsky).
@@ -633,6 +655,11 @@ pub(crate) fn fmt_sig(v: f64, sig: usize) -> String {
         return "0".to_string();
     }
     let mag = v.abs().log10().floor() as i32;
+    if mag >= 7 {
+        // Far beyond any plotted quantity of a sane run: keep the label short.
+        let digits = sig.saturating_sub(1).min(2);
+        return format!("{v:.digits$e}");
+    }
     let decimals = (sig as i32 - 1 - mag).max(0) as usize;
     let s = format!("{v:.decimals$}");
     if s.contains('.') {
@@ -659,9 +686,9 @@ pub(crate) fn time_range(t: &[f64], dt: f64) -> (f64, f64) {
     }
     let hi = hi + dt;
     if hi - lo <= 0.0 {
-        (lo, lo + 1.0)
+        sane_range((lo, lo + 1.0))
     } else {
-        (lo, hi)
+        sane_range((lo, hi))
     }
 }
 
@@ -681,6 +708,7 @@ pub(crate) fn time_panel<'a, DB: DrawingBackend>(
     y_desc: &str,
     s: Scale,
 ) -> Result<Chart<'a, DB>, DrawError> {
+    let (xr, yr) = (sane_range(xr), sane_range(yr));
     let mut chart =
         panel_builder(area, x_desc.is_some(), s).build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
     let fmt = |v: &f64| fmt_sig(*v, 4);
@@ -787,6 +815,13 @@ pub(crate) fn dashed_lines<DB: DrawingBackend>(
     let area = chart.plotting_area().strip_coord_spec();
     let base = area.get_base_pixel();
     let (on, off) = (s.f(9.0), s.f(6.0));
+    // Only what is inside the chart: a point far outside would make a dash pattern
+    // billions of pixels long.
+    let (xr, yr) = (chart.x_range(), chart.y_range());
+    let runs: Vec<Vec<(f64, f64)>> = runs
+        .iter()
+        .flat_map(|r| clip_polyline(r, (xr.start, xr.end), (yr.start, yr.end)))
+        .collect();
     let flush = |dash: &[(f64, f64)]| -> Result<(), DrawError> {
         let mut px: Vec<(i32, i32)> = Vec::with_capacity(dash.len());
         for p in dash {
@@ -951,6 +986,31 @@ mod tests {
         assert_eq!(runs.len(), 2);
         let runs = finite_runs(pts, Some(std::f64::consts::PI));
         assert_eq!(runs.len(), 3);
+    }
+
+    #[test]
+    fn ranges_stay_finite_and_wide_near_the_float_limits() {
+        for (lo, hi) in [
+            (-f64::MAX, f64::MAX),
+            (1e308, 1e308),
+            (f64::MAX, f64::MAX),
+            (-1e308, -1e308 + 1.0),
+            (f64::NAN, 1e308),
+            (f64::NEG_INFINITY, f64::INFINITY),
+            (3.0, 3.0),
+            (1e15 - 1.0, 1e15),
+        ] {
+            let (a, b) = sane_range((lo, hi));
+            assert!(
+                a.is_finite() && b.is_finite() && a < b,
+                "{lo} {hi}: {a} {b}"
+            );
+            assert!(a >= -AXIS_LIMIT * 1.1 && b <= AXIS_LIMIT * 1.1, "{a} {b}");
+            assert!(b - a > 1e-6 * a.abs().max(b.abs()), "{a} {b}");
+        }
+        let (a, b) = padded_range([-1e308, 1e308, f64::MAX], 0.1);
+        assert!(a.is_finite() && b.is_finite() && a < b);
+        assert_eq!(sane_range((0.0, 10.0)), (0.0, 10.0));
     }
 
     #[test]

@@ -19,7 +19,6 @@
 //! under a temporary name and renames it, `index.html` last, so a failure leaves no
 //! half-written file under a final name.
 
-use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 
@@ -28,6 +27,7 @@ use recede::sim::record::{RunSummary, StepRecord};
 pub mod animation;
 pub(crate) mod common;
 pub mod controls;
+pub mod empty;
 pub(crate) mod encode;
 pub mod html;
 pub mod path;
@@ -216,6 +216,10 @@ pub fn render_report(
     steps: &[StepRecord],
     summary: &RunSummary,
 ) -> Result<Vec<Artifact>, ReportError> {
+    if steps.is_empty() {
+        // Zero steps (the start within the goal tolerance) is a success: say so.
+        return empty::render(ctx, summary);
+    }
     validate(ctx, steps)?;
     let (figures, gif) = std::thread::scope(|s| {
         let anim = s.spawn(|| animation::render_gif(ctx, steps));
@@ -264,38 +268,17 @@ pub fn write_report(
 
 /// Writes `artifacts` into `dir` through temporary names (see [`write_report`]).
 pub fn write_artifacts(dir: &Path, artifacts: &[Artifact]) -> Result<Vec<PathBuf>, ReportError> {
-    fs::create_dir_all(dir).map_err(|source| ReportError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
-    let mut partial: Vec<(PathBuf, PathBuf)> = Vec::with_capacity(artifacts.len());
-    let cleanup = |partial: &[(PathBuf, PathBuf)]| {
-        for (tmp, _) in partial {
-            let _ = fs::remove_file(tmp);
-        }
-    };
-    for a in artifacts {
-        let tmp = dir.join(format!(".{}.partial", a.file_name));
-        let dest = dir.join(&a.file_name);
-        if let Err(source) = fs::write(&tmp, &a.bytes) {
-            let _ = fs::remove_file(&tmp);
-            cleanup(&partial);
-            return Err(ReportError::Io { path: tmp, source });
-        }
-        partial.push((tmp, dest));
-    }
-    let mut written = Vec::with_capacity(partial.len());
-    for (i, (tmp, dest)) in partial.iter().enumerate() {
-        if let Err(source) = fs::rename(tmp, dest) {
-            cleanup(&partial[i..]);
-            return Err(ReportError::Io {
-                path: dest.clone(),
-                source,
-            });
-        }
-        written.push(dest.clone());
-    }
-    Ok(written)
+    let files: Vec<(&str, &[u8])> = artifacts
+        .iter()
+        .map(|a| (a.file_name.as_str(), a.bytes.as_slice()))
+        .collect();
+    crate::atomic::write_files(dir, &files).map_err(|e| match e {
+        crate::atomic::OutputError::Io { path, source } => ReportError::Io { path, source },
+        other => ReportError::Io {
+            path: dir.to_path_buf(),
+            source: io::Error::other(other.to_string()),
+        },
+    })
 }
 
 /// The first step at which the estimator ran (the MHE start), if it ever did.

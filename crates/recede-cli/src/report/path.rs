@@ -182,7 +182,9 @@ pub(crate) fn plane_chart<'a, DB: DrawingBackend>(
         .y_label_area_size(s.u(Y_LABEL_AREA));
     let probe = builder.build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
     let dims = probe.plotting_area().dim_in_pixel();
+    let content = (common::sane_range(content.0), common::sane_range(content.1));
     let (xr, yr) = equal_aspect(content, pad, dims);
+    let (xr, yr) = (common::sane_range(xr), common::sane_range(yr));
     Ok(builder.build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?)
 }
 
