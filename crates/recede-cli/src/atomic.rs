@@ -19,6 +19,7 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 /// The manifest of a finished output folder: which files recede wrote there.
@@ -93,6 +94,7 @@ pub fn write_files<B: AsRef<[u8]>>(
     dir: &Path,
     files: &[(&str, B)],
 ) -> Result<Vec<PathBuf>, OutputError> {
+    interrupted()?;
     fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))?;
     let mut pending: Vec<(PathBuf, PathBuf)> = Vec::with_capacity(files.len());
     let cleanup = |pending: &[(PathBuf, PathBuf)]| {
@@ -101,6 +103,10 @@ pub fn write_files<B: AsRef<[u8]>>(
         }
     };
     for (name, bytes) in files {
+        if let Err(e) = interrupted() {
+            cleanup(&pending);
+            return Err(e);
+        }
         let dest = dir.join(name);
         let parent = dest.parent().unwrap_or(dir).to_path_buf();
         if let Err(e) = fs::create_dir_all(&parent) {
@@ -141,6 +147,19 @@ struct Unfinished {
     aside: Vec<PathBuf>,
 }
 
+/// Set by [`remove_unfinished`]: from then on nothing more is written.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// An error once the process is being interrupted, so that a writer does not re-create a
+/// folder the signal handler has just removed.
+fn interrupted() -> Result<(), OutputError> {
+    if INTERRUPTED.load(Ordering::SeqCst) {
+        Err(OutputError::Move("interrupted".to_string()))
+    } else {
+        Ok(())
+    }
+}
+
 static UNFINISHED: Mutex<Unfinished> = Mutex::new(Unfinished {
     staging: Vec::new(),
     aside: Vec::new(),
@@ -155,12 +174,22 @@ fn registry() -> std::sync::MutexGuard<'static, Unfinished> {
 /// signal handler: it waits for a folder being moved into place to finish moving, and
 /// leaves the registry locked (the process is about to exit), so nothing is moved after.
 pub fn remove_unfinished() -> usize {
+    INTERRUPTED.store(true, Ordering::SeqCst);
     let mut reg = registry();
     let mut n = 0;
-    for (dir, parents) in reg.staging.drain(..) {
-        if fs::remove_dir_all(&dir).is_ok() {
-            n += 1;
+    // Twice: a writer that checked the flag just before it was set may re-create a folder
+    // or a file in between (each write is a single call, far shorter than the pause).
+    for pass in 0..2 {
+        for (dir, _) in &reg.staging {
+            if fs::remove_dir_all(dir).is_ok() && pass == 0 {
+                n += 1;
+            }
         }
+        if pass == 0 {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
+    for (_, parents) in reg.staging.drain(..) {
         remove_created(&parents);
     }
     for dir in reg.aside.drain(..) {
@@ -503,6 +532,7 @@ pub struct Staged {
 impl Staged {
     /// Writes `bytes` to the file `name` (which may hold `/`) in the staging folder.
     pub fn write(&self, name: &str, bytes: impl AsRef<[u8]>) -> Result<(), OutputError> {
+        interrupted()?;
         let path = self.dir.join(name);
         if let Some(parent) = path.parent() {
             fs::create_dir_all(parent).map_err(|e| OutputError::io(parent, e))?;

@@ -199,7 +199,18 @@ fn the_page_loads_in_headless_chromium_with_every_image_decoded() {
     let check = dir.join("check.html");
     std::fs::write(&check, probed).unwrap();
     let Some((dom, log)) = chromium(&["--dump-dom".to_string()], &check) else {
-        println!("SKIPPED: /usr/bin/chromium is not installed (apt-get install chromium)");
+        // Under CI a missing browser is a failure, not a pass; locally the skip is
+        // written straight to stderr, past the test harness's capture, so it shows.
+        let message = "/usr/bin/chromium is not installed (apt-get install chromium)";
+        assert!(
+            std::env::var("CI").map_or(true, |v| v != "true" && v != "1"),
+            "CI=true and {message}: the report page is not tested"
+        );
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED the_page_loads_in_headless_chromium_with_every_image_decoded: {message}"
+        );
         return;
     };
     let want = format!("data-check=\"ALL-IMAGES-OK:{}:", report::FIGURES.len() + 1);

@@ -94,12 +94,12 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
         jobs
     };
     let total = args.runs * if args.compare { 2 } else { 1 };
-    super::preflight::check(&scenario, total, workers, false)?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-montecarlo", scenario.name)));
     let destination = Destination::check(&out, args.force)?;
+    super::preflight::check(&scenario, total, workers, false)?;
 
     let target = if std::io::stderr().is_terminal() {
         ProgressDrawTarget::stderr()
