@@ -236,7 +236,9 @@ fn replaying_the_noise_file_reproduces_the_run() {
     // A replay shorter than the run is bad input, and leaves no folder.
     let short = cwd.join("short.csv");
     let text = fs::read_to_string(&noise).unwrap();
-    fs::write(&short, text.lines().take(6).collect::<Vec<_>>().join("\n")).unwrap();
+    // Complete rows (each ends with a line end: a file cut inside a row is refused).
+    let rows: String = text.lines().take(6).map(|l| format!("{l}\n")).collect();
+    fs::write(&short, rows).unwrap();
     let err = bad_input(&recede(
         &cwd,
         &[

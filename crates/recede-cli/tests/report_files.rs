@@ -190,9 +190,11 @@ fn a_rerun_replaces_the_files() {
 
 #[test]
 fn bad_input_is_an_error_and_writes_nothing() {
+    // A run of zero steps is not bad input: its report says so (tests/robust_results.rs).
+    let empty = fresh_dir("report_files_empty");
+    report::write_report(&empty, &context(), &[], &summary(&[])).unwrap();
+    assert_eq!(files_in(&empty), expected_names());
     let dir = fresh_dir("report_files_bad");
-    let err = report::write_report(&dir, &context(), &[], &summary(&[])).unwrap_err();
-    assert!(matches!(err, report::ReportError::NoSteps), "{err}");
     let steps = arc_run(5, [0.0, 0.0]);
     for dt in [0.0, -0.1, f64::NAN, f64::INFINITY] {
         let mut ctx = context();

@@ -104,7 +104,7 @@ pub fn tidy(message: &str) -> String {
 }
 
 /// `PREFIX: TOML parse error at line L, column C\n<snippet>\nREASON` becomes
-/// `PREFIX: REASON (line L, column C)\n<snippet>`; for a missing field the snippet (which
+/// `PREFIX: REASON (TOML parse error at line L, column C)\n<snippet>`; for a missing field the snippet (which
 /// points at the start of the file or table, not at anything the user wrote) is dropped.
 fn hoist_toml_reason(message: &str) -> String {
     const MARK: &str = "TOML parse error at ";
@@ -128,7 +128,7 @@ fn hoist_toml_reason(message: &str) -> String {
     };
     let reason = lines.split_off(first_reason).join("\n");
     let snippet = &lines[1..];
-    let mut out = format!("{prefix}{} ({place})", reason.trim());
+    let mut out = format!("{prefix}{} (TOML parse error at {place})", reason.trim());
     if !reason.starts_with("missing field") {
         for l in snippet {
             out.push('\n');
@@ -256,7 +256,7 @@ mod tests {
         let t = tidy(m);
         assert_eq!(
             t.lines().next().unwrap(),
-            "a.toml: missing field `goal_tolerance` (line 1, column 1)"
+            "a.toml: missing field `goal_tolerance` (TOML parse error at line 1, column 1)"
         );
         assert!(!t.contains("# comment"), "{t}");
     }
@@ -278,7 +278,7 @@ mod tests {
         );
         let t = tidy(&m);
         assert!(
-            t.starts_with("f: unknown field `bogus` (line 9, column 1)"),
+            t.starts_with("f: unknown field `bogus` (TOML parse error at line 9, column 1)"),
             "{t}"
         );
         for l in t.lines() {

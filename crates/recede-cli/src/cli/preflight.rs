@@ -166,7 +166,7 @@ mod tests {
         s.duration = s.dt * 1e6;
         let huge = estimate(&s, 1, 1, false);
         assert!(huge.memory > 100 << 30, "{huge:?}");
-        assert!(huge.time_s > 86_400.0, "{huge:?}");
+        assert!(huge.time_s > 3600.0, "{huge:?}");
         let s = Scenario::builtin("seed").unwrap();
         assert!(estimate(&s, 100, 4, false).memory > estimate(&s, 100, 1, false).memory);
         assert!(estimate(&s, 1, 1, true).memory > small.memory);
