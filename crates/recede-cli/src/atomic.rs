@@ -620,7 +620,7 @@ mod tests {
     #[test]
     fn temporary_names_stay_short() {
         let long = "x".repeat(255);
-        assert!(short_name(&long).len() + ".partial-4294967295".len() + 1 <= MAX_TEMP_NAME);
+        assert!(short_name(&long).len() + ".partial-4294967295".len() < MAX_TEMP_NAME);
         let multibyte = "é".repeat(100);
         assert!(short_name(&multibyte).len() <= 50);
         assert_ne!(short_name(&"a".repeat(50)), short_name(&"a".repeat(51)));
