@@ -156,11 +156,7 @@ fn figures_of_values_near_the_float_limits_finish() {
     }
     fs::write(cwd.join("huge.csv"), noise).unwrap();
     let o = recede_within(&cwd, &["run", "--noise", "huge.csv", "--out", "c"], limit);
-    assert!(
-        matches!(o.status.code(), Some(0..=2)),
-        "{}",
-        describe(&o)
-    );
+    assert!(matches!(o.status.code(), Some(0..=2)), "{}", describe(&o));
     assert!(!String::from_utf8_lossy(&o.stderr).contains("internal error"));
 }
 

@@ -55,8 +55,8 @@ pub struct RunArgs {
 
     /// Replace the run folder if it exists.
     ///
-    /// Only an empty folder or an earlier run folder (one with a summary.json) is ever
-    /// replaced, and only once the new run is complete.
+    /// Only an empty folder or a folder recede wrote (its .recede-manifest lists every file
+    /// in it, unchanged) is ever replaced, and only once the new run is complete.
     #[arg(long)]
     pub force: bool,
 

@@ -15,12 +15,15 @@
 //!   longer runs (killed with SIGKILL, a power cut) is removed by the next output to the
 //!   same parent folder, and only when it carries recede's staging marker.
 
-use std::collections::BTreeMap;
 use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
+
+mod manifest;
+
+use manifest::{fnv1a, manifest_of, verify_replaceable};
 
 /// The manifest of a finished output folder: which files recede wrote there.
 pub const MANIFEST_FILE: &str = ".recede-manifest";
@@ -32,8 +35,6 @@ pub const MAX_TEMP_NAME: usize = 80;
 pub const MAX_NAME: usize = 255;
 /// The longest path accepted, in bytes (Linux's PATH_MAX less room for the file names).
 pub const MAX_PATH: usize = 3800;
-
-const MANIFEST_HEADER: &str = "recede output manifest 1";
 
 /// Why an output could not be placed or written.
 #[derive(Debug, thiserror::Error)]
@@ -61,16 +62,6 @@ impl OutputError {
             source,
         }
     }
-}
-
-/// FNV-1a, 64 bits: enough to notice that a file changed since recede wrote it.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
 }
 
 /// `name` shortened for use inside a temporary name: at most 40 bytes of it (on a
@@ -203,134 +194,6 @@ fn remove_created(created: &[PathBuf]) {
     for dir in created.iter().rev() {
         let _ = fs::remove_dir(dir);
     }
-}
-
-// ---------------------------------------------------------------------------------------
-// Manifests.
-
-/// Every file under `dir` (relative paths with `/`), and every folder; symbolic links and
-/// other non-regular entries are listed as files (they are never recede's).
-fn walk(
-    dir: &Path,
-    prefix: &str,
-    files: &mut Vec<String>,
-    dirs: &mut Vec<String>,
-) -> io::Result<()> {
-    let mut entries: Vec<_> = fs::read_dir(dir)?.collect::<Result<_, _>>()?;
-    entries.sort_by_key(|e| e.file_name());
-    for e in entries {
-        let name = format!("{prefix}{}", e.file_name().to_string_lossy());
-        let kind = e.file_type()?;
-        if kind.is_dir() && !kind.is_symlink() {
-            dirs.push(format!("{name}/"));
-            walk(&e.path(), &format!("{name}/"), files, dirs)?;
-        } else {
-            files.push(name);
-        }
-    }
-    Ok(())
-}
-
-/// The manifest text of the folder `dir`: one line per file, `size hash path`.
-fn manifest_of(dir: &Path) -> io::Result<String> {
-    let (mut files, mut dirs) = (Vec::new(), Vec::new());
-    walk(dir, "", &mut files, &mut dirs)?;
-    let mut text = format!("{MANIFEST_HEADER}\n");
-    for f in files {
-        if f == MANIFEST_FILE || f == STAGING_MARKER {
-            continue;
-        }
-        let bytes = fs::read(dir.join(&f))?;
-        text.push_str(&format!("{} {:016x} {f}\n", bytes.len(), fnv1a(&bytes)));
-    }
-    Ok(text)
-}
-
-fn parse_manifest(text: &str) -> Option<BTreeMap<String, (u64, u64)>> {
-    let mut lines = text.lines();
-    if lines.next()? != MANIFEST_HEADER {
-        return None;
-    }
-    let mut out = BTreeMap::new();
-    for line in lines {
-        let mut parts = line.splitn(3, ' ');
-        let size = parts.next()?.parse().ok()?;
-        let hash = u64::from_str_radix(parts.next()?, 16).ok()?;
-        out.insert(parts.next()?.to_string(), (size, hash));
-    }
-    Some(out)
-}
-
-/// Checks that everything in the existing folder `path` is what recede wrote there.
-fn verify_replaceable(path: &Path) -> Result<(), OutputError> {
-    let shown = path.display();
-    let refuse = |why: String| {
-        OutputError::Refused(format!(
-            "--out: {shown} {why}; refusing to replace it, even with --force (which \
-             never removes a file recede did not write)"
-        ))
-    };
-    let (mut files, mut dirs) = (Vec::new(), Vec::new());
-    walk(path, "", &mut files, &mut dirs).map_err(|e| OutputError::io(path, e))?;
-    if files.is_empty() && dirs.is_empty() {
-        return Ok(());
-    }
-    let manifest = match fs::read_to_string(path.join(MANIFEST_FILE)) {
-        Ok(text) => parse_manifest(&text),
-        Err(_) => {
-            return Err(refuse(format!(
-                "is not empty and is not a recede run folder (it has no {MANIFEST_FILE})"
-            )))
-        }
-    };
-    let Some(manifest) = manifest else {
-        return Err(refuse(format!(
-            "has a {MANIFEST_FILE} that recede cannot read"
-        )));
-    };
-    let mut foreign: Vec<String> = Vec::new();
-    let mut changed: Vec<String> = Vec::new();
-    for f in &files {
-        if f == MANIFEST_FILE {
-            continue;
-        }
-        match manifest.get(f) {
-            None => foreign.push(f.clone()),
-            Some(&(size, hash)) => {
-                let p = path.join(f);
-                let same = fs::symlink_metadata(&p).is_ok_and(|m| m.is_file() && m.len() == size)
-                    && fs::read(&p).is_ok_and(|b| fnv1a(&b) == hash);
-                if !same {
-                    changed.push(f.clone());
-                }
-            }
-        }
-    }
-    for d in &dirs {
-        if !manifest.keys().any(|k| k.starts_with(d.as_str())) {
-            foreign.push(d.clone());
-        }
-    }
-    let list = |v: &[String]| {
-        let mut s = v.iter().take(5).cloned().collect::<Vec<_>>().join(", ");
-        if v.len() > 5 {
-            s.push_str(&format!(" and {} more", v.len() - 5));
-        }
-        s
-    };
-    if !foreign.is_empty() {
-        return Err(refuse(format!(
-            "holds files recede did not write ({}): move them out, or choose another folder",
-            list(&foreign)
-        )));
-    }
-    if !changed.is_empty() {
-        return Err(refuse(format!(
-            "holds files that changed since recede wrote them ({})",
-            list(&changed)
-        )));
-    }
-    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------
