@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use clap::Args;
 use recede::scenario::{ReferenceKind, Scenario, DEFAULT_SCENARIO};
-use recede::sim::noise::{self, NoiseSource};
+use recede::sim::noise;
 use recede::sim::record::{RunSummary, StepRecord};
 use recede::sim::{self, LoopSettings, RunOutput, SimError};
 use recede_cli::report::{self, ReportContext};
@@ -55,8 +55,8 @@ pub struct RunArgs {
 
     /// Replace the run folder if it exists.
     ///
-    /// Only an empty folder or an earlier run folder (one with a summary.json) is ever
-    /// replaced, and only once the new run is complete.
+    /// Only an empty folder or a folder recede wrote (its .recede-manifest lists every file
+    /// in it, unchanged) is ever replaced, and only once the new run is complete.
     #[arg(long)]
     pub force: bool,
 
@@ -98,10 +98,10 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     // Every input is checked before anything runs or is written.
     let loaded = source::load(&args.scenario)?;
     let scenario = &loaded.scenario;
+    super::preflight::check_resources(scenario, 1, 1, !args.no_plots)?;
     let (mut noise_source, origin) = match &args.noise {
         Some(path) => {
-            let replay = NoiseSource::replay_file(path)
-                .map_err(|e| CliError::bad_input(format!("--noise: {e}")))?;
+            let replay = source::replay_noise(path, scenario)?;
             let file = path.display().to_string();
             (replay, NoiseOrigin::Replay { file })
         }
