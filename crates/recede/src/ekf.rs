@@ -36,26 +36,42 @@
 //! }
 //! /// The position, measured directly.
 //! struct Position;
-//! impl Measurement<2, 1> for Position {
-//!     fn measure<S: Scalar>(&self, x: &[S; 2]) -> [S; 1] {
-//!         [x[0]]
+//! impl Measurement<2> for Position {
+//!     fn outputs(&self) -> usize {
+//!         1
+//!     }
+//!     fn measure_into<S: Scalar>(&self, x: &[S; 2], y: &mut [S]) {
+//!         y[0] = x[0];
 //!     }
 //! }
 //!
 //! let model = Discretized::new(DoubleIntegrator, 0.1, Integrator::Euler);
-//! let mut ekf = Ekf::new(model, Position, [0.0, 0.0], [1.0, 1.0], [0.1], [0.05]).unwrap();
+//! let mut ekf = Ekf::new(model, Position, [0.0, 0.0], [1.0, 1.0], [0.1], &[0.05]).unwrap();
 //! ekf.predict(&[1.0]).unwrap();
 //! ekf.update(&[0.02]).unwrap();
 //! assert!(ekf.state()[0] > 0.0 && ekf.covariance()[(0, 0)] < 1.0);
 //! ```
 
-use crate::model::{wrap_angle, Discretized, Dynamics, Measurement};
-use nalgebra::{SMatrix, SVector};
+use crate::model::{
+    angle_outputs, informative, measure, wrap_angle, Discretized, Dynamics, Measurement,
+};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::DualSVec64;
 
 /// Why an EKF step was refused; the filter is left unchanged.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EkfError {
+    /// A vector has the wrong number of entries (`sensor_std` or a measurement against the
+    /// sensor's outputs).
+    #[error("{name}: expected {expected} entries, got {got}")]
+    Length {
+        /// Which vector.
+        name: &'static str,
+        /// The entries it must have.
+        expected: usize,
+        /// The entries it has.
+        got: usize,
+    },
     /// A noise standard deviation or a prior variance is negative, NaN or infinite.
     #[error("{name}[{index}]: must be finite and not negative, got {value}")]
     InvalidNoise {
@@ -76,45 +92,45 @@ pub enum EkfError {
 }
 
 /// What one measurement update did.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EkfUpdate<const NY: usize> {
+#[derive(Debug, Clone, PartialEq)]
+pub struct EkfUpdate {
     /// The innovation `y - h(x)` at the predicted state (angle outputs wrapped; zero for a
-    /// skipped output).
-    pub innovation: [f64; NY],
+    /// skipped output), one entry per sensor output.
+    pub innovation: Vec<f64>,
     /// Which outputs were used (the others were masked or not finite).
-    pub used: [bool; NY],
+    pub used: Vec<bool>,
 }
 
 /// An extended Kalman filter for a discretised model with `NX` states and `NU` controls
-/// and a sensor with `NY` outputs.
+/// and a sensor with `NY` outputs (known at run time).
 #[derive(Debug, Clone)]
-pub struct Ekf<M, H, const NX: usize, const NU: usize, const NY: usize> {
+pub struct Ekf<M, H, const NX: usize, const NU: usize> {
     model: Discretized<M>,
     sensor: H,
     x: [f64; NX],
     p: SMatrix<f64, NX, NX>,
     actuator_var: [f64; NU],
-    sensor_var: [f64; NY],
-    output_angles: [bool; NY],
+    sensor_var: Vec<f64>,
+    output_angles: Vec<bool>,
 }
 
-fn variances<const N: usize>(name: &'static str, std: [f64; N]) -> Result<[f64; N], EkfError> {
+fn variances(name: &'static str, std: &[f64]) -> Result<Vec<f64>, EkfError> {
     for (index, &value) in std.iter().enumerate() {
         if !value.is_finite() || value < 0.0 {
             return Err(EkfError::InvalidNoise { name, index, value });
         }
     }
-    Ok(std.map(|s| s * s))
+    Ok(std.iter().map(|s| s * s).collect())
 }
 
 fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
     m.iter().all(|v| v.is_finite())
 }
 
-impl<M, H, const NX: usize, const NU: usize, const NY: usize> Ekf<M, H, NX, NU, NY>
+impl<M, H, const NX: usize, const NU: usize> Ekf<M, H, NX, NU>
 where
     M: Dynamics<NX, NU>,
-    H: Measurement<NX, NY>,
+    H: Measurement<NX>,
 {
     /// A filter starting at `x0` with the diagonal covariance `prior_variance`, with
     /// actuator noise of standard deviation `actuator_std` on each control and sensor noise
@@ -125,8 +141,16 @@ where
         x0: [f64; NX],
         prior_variance: [f64; NX],
         actuator_std: [f64; NU],
-        sensor_std: [f64; NY],
+        sensor_std: &[f64],
     ) -> Result<Self, EkfError> {
+        let ny = sensor.outputs();
+        if sensor_std.len() != ny {
+            return Err(EkfError::Length {
+                name: "sensor_std",
+                expected: ny,
+                got: sensor_std.len(),
+            });
+        }
         for (index, &value) in prior_variance.iter().enumerate() {
             if !value.is_finite() || value < 0.0 {
                 return Err(EkfError::InvalidNoise {
@@ -139,9 +163,10 @@ where
         if x0.iter().any(|v| !v.is_finite()) {
             return Err(EkfError::NonFinite("initial state"));
         }
-        let actuator_var = variances("actuator_std", actuator_std)?;
+        let a = variances("actuator_std", &actuator_std)?;
+        let actuator_var = std::array::from_fn(|i| a[i]);
         let sensor_var = variances("sensor_std", sensor_std)?;
-        let output_angles = sensor.angle_outputs();
+        let output_angles = angle_outputs(&sensor);
         Ok(Self {
             model,
             sensor,
@@ -179,8 +204,8 @@ where
     }
 
     /// The diagonal of the measurement noise covariance `R`.
-    pub fn sensor_variance(&self) -> [f64; NY] {
-        self.sensor_var
+    pub fn sensor_variance(&self) -> &[f64] {
+        &self.sensor_var
     }
 
     /// Replaces the state and its covariance (e.g. while the ground truth is known).
@@ -228,17 +253,19 @@ where
         (next, a, b)
     }
 
-    /// The measurement `h(x)` and its Jacobian `dh/dx`.
-    pub fn measurement_jacobian(&self, x: &[f64; NX]) -> ([f64; NY], SMatrix<f64, NY, NX>) {
+    /// The measurement `h(x)` and its Jacobian `dh/dx` (`NY` rows).
+    pub fn measurement_jacobian(&self, x: &[f64; NX]) -> (Vec<f64>, DMatrix<f64>) {
         let xd: [DualSVec64<NX>; NX] =
             std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
-        let h = self.sensor.measure(&xd);
-        let mut jac = SMatrix::<f64, NY, NX>::zeros();
-        let mut value = [0.0; NY];
+        let h = measure(&self.sensor, &xd);
+        let mut jac = DMatrix::<f64>::zeros(h.len(), NX);
+        let mut value = vec![0.0; h.len()];
         for (i, hi) in h.iter().enumerate() {
             value[i] = hi.re;
             let row: SVector<f64, NX> = hi.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
-            jac.set_row(i, &row.transpose());
+            for c in 0..NX {
+                jac[(i, c)] = row[c];
+            }
         }
         (value, jac)
     }
@@ -264,16 +291,24 @@ where
         Ok(())
     }
 
-    /// The measurement update with `y`; masked and non-finite outputs are skipped. With no
-    /// usable output the filter is unchanged.
-    pub fn update(&mut self, y: &[f64; NY]) -> Result<EkfUpdate<NY>, EkfError> {
-        let informative = self.sensor.informative(y);
-        let used: [bool; NY] = std::array::from_fn(|i| informative[i] && y[i].is_finite());
+    /// The measurement update with `y` (`NY` outputs); masked and non-finite outputs are
+    /// skipped. With no usable output the filter is unchanged.
+    pub fn update(&mut self, y: &[f64]) -> Result<EkfUpdate, EkfError> {
+        let ny = self.sensor_var.len();
+        if y.len() != ny {
+            return Err(EkfError::Length {
+                name: "measurement",
+                expected: ny,
+                got: y.len(),
+            });
+        }
+        let flags = informative(&self.sensor, y);
+        let used: Vec<bool> = (0..ny).map(|i| flags[i] && y[i].is_finite()).collect();
         let (h, jac) = self.measurement_jacobian(&self.x);
-        let mut innovation = [0.0; NY];
-        let mut hm = SMatrix::<f64, NY, NX>::zeros();
-        let mut r = SMatrix::<f64, NY, NY>::identity();
-        for i in 0..NY {
+        let mut innovation = vec![0.0; ny];
+        let mut hm = DMatrix::<f64>::zeros(ny, NX);
+        let mut r = DMatrix::<f64>::identity(ny, ny);
+        for i in 0..ny {
             if !used[i] {
                 continue;
             }
@@ -289,26 +324,28 @@ where
         if !used.iter().any(|&u| u) {
             return Ok(EkfUpdate { innovation, used });
         }
-        if innovation.iter().any(|v| !v.is_finite()) || !all_finite(&hm) {
+        if innovation.iter().any(|v| !v.is_finite()) || hm.iter().any(|v| !v.is_finite()) {
             return Err(EkfError::NonFinite("measurement model"));
         }
-        let s = hm * self.p * hm.transpose() + r;
-        let s = (s + s.transpose()) * 0.5;
+        let p = DMatrix::<f64>::from_iterator(NX, NX, self.p.iter().copied());
+        let s = &hm * &p * hm.transpose() + &r;
+        let s = (&s + s.transpose()) * 0.5;
         let chol = s.cholesky().ok_or(EkfError::SingularInnovation)?;
         // K = P H' S^-1, from S K' = H P (S and P symmetric).
-        let k = chol.solve(&(hm * self.p)).transpose();
-        let dx = k * SVector::from(innovation);
-        let ikh = SMatrix::<f64, NX, NX>::identity() - k * hm;
+        let k = chol.solve(&(&hm * &p)).transpose();
+        let dx = &k * DVector::from_column_slice(&innovation);
+        let ikh = DMatrix::<f64>::identity(NX, NX) - &k * &hm;
         // Skipped outputs have zero rows in H, hence zero columns in K: their placeholder
         // variance in R contributes nothing here.
-        let p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
-        let p = (p + p.transpose()) * 0.5;
+        let pn = &ikh * &p * ikh.transpose() + &k * &r * k.transpose();
+        let pn = (&pn + pn.transpose()) * 0.5;
         let x: [f64; NX] = std::array::from_fn(|i| self.x[i] + dx[i]);
-        if x.iter().any(|v| !v.is_finite()) || !all_finite(&p) {
+        let p_new = SMatrix::<f64, NX, NX>::from_iterator(pn.iter().copied());
+        if x.iter().any(|v| !v.is_finite()) || !all_finite(&p_new) {
             return Err(EkfError::NonFinite("updated state or covariance"));
         }
         self.x = x;
-        self.p = p;
+        self.p = p_new;
         Ok(EkfUpdate { innovation, used })
     }
 }

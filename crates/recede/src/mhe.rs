@@ -8,7 +8,7 @@
 //! A solve that does not converge falls back to the model prediction from the last estimate.
 
 use crate::model::{Discretized, Dynamics, Measurement};
-use crate::ocp::EstimationOcp;
+use crate::ocp::{EstimationOcp, ProblemDataError};
 use crate::solver::{SettingsError, SolveInfo, Solver, SolverSettings};
 use std::collections::VecDeque;
 
@@ -25,12 +25,16 @@ pub struct MheStep<const NX: usize> {
 
 /// A moving-horizon estimator.
 #[derive(Debug, Clone)]
-pub struct Mhe<M, H, const NX: usize, const NU: usize, const NY: usize> {
-    problem: EstimationOcp<M, H, NX, NU, NY>,
+pub struct Mhe<M, H, const NX: usize, const NU: usize> {
+    problem: EstimationOcp<M, H, NX, NU>,
     solver: Solver<NX, NU>,
     window: usize,
-    measurements: VecDeque<[f64; NY]>,
-    masks: VecDeque<[bool; NY]>,
+    /// The window's measurements, `NY` per stage, flat.
+    measurements: VecDeque<f64>,
+    /// Their informative flags, same layout.
+    masks: VecDeque<bool>,
+    /// One measurement's flags (scratch, allocated once).
+    flags: Vec<bool>,
     controls: VecDeque<[f64; NU]>,
     /// Stages dropped from the front since the last solve.
     dropped: usize,
@@ -38,27 +42,29 @@ pub struct Mhe<M, H, const NX: usize, const NU: usize, const NY: usize> {
     solved: bool,
 }
 
-impl<M, H, const NX: usize, const NU: usize, const NY: usize> Mhe<M, H, NX, NU, NY>
+impl<M, H, const NX: usize, const NU: usize> Mhe<M, H, NX, NU>
 where
     M: Dynamics<NX, NU>,
-    H: Measurement<NX, NY>,
+    H: Measurement<NX>,
 {
     /// An estimator with a window of `window` controls (`window + 1` measurements) over
     /// `problem` (model, sensor, weights and bounds; its window data is managed here),
     /// starting from the estimate `initial_estimate`.
     pub fn new(
-        problem: EstimationOcp<M, H, NX, NU, NY>,
+        problem: EstimationOcp<M, H, NX, NU>,
         window: usize,
         initial_estimate: [f64; NX],
         settings: SolverSettings,
     ) -> Result<Self, SettingsError> {
         let solver = Solver::new(window.max(1), 0, settings)?;
+        let ny = problem.outputs();
         Ok(Self {
             problem,
             solver,
             window,
-            measurements: VecDeque::with_capacity(window + 2),
-            masks: VecDeque::with_capacity(window + 2),
+            measurements: VecDeque::with_capacity((window + 2) * ny),
+            masks: VecDeque::with_capacity((window + 2) * ny),
+            flags: vec![true; ny],
             controls: VecDeque::with_capacity(window + 1),
             dropped: 0,
             estimate: initial_estimate,
@@ -72,7 +78,7 @@ where
     }
 
     /// The problem, with the current window.
-    pub fn problem(&self) -> &EstimationOcp<M, H, NX, NU, NY> {
+    pub fn problem(&self) -> &EstimationOcp<M, H, NX, NU> {
         &self.problem
     }
 
@@ -101,27 +107,49 @@ where
         self.controls.len() >= self.window
     }
 
-    /// Adds the first measurement (before any control).
-    pub fn push_first(&mut self, y: [f64; NY]) {
+    /// Adds the first measurement (before any control), `NY` outputs.
+    pub fn push_first(&mut self, y: &[f64]) -> Result<(), ProblemDataError> {
+        self.check(y)?;
         self.measurements.clear();
         self.masks.clear();
         self.controls.clear();
-        self.measurements.push_back(y);
-        self.masks.push_back(self.problem.sensor.informative(&y));
+        self.append(y);
+        Ok(())
     }
 
-    /// Adds the control commanded over the last step and the measurement taken after it,
-    /// dropping the oldest stage once the window is full.
-    pub fn push(&mut self, control: [f64; NU], y: [f64; NY]) {
+    /// Adds the control commanded over the last step and the measurement taken after it
+    /// (`NY` outputs), dropping the oldest stage once the window is full.
+    pub fn push(&mut self, control: [f64; NU], y: &[f64]) -> Result<(), ProblemDataError> {
+        self.check(y)?;
         self.controls.push_back(control);
-        self.measurements.push_back(y);
-        self.masks.push_back(self.problem.sensor.informative(&y));
+        self.append(y);
         if self.controls.len() > self.window {
+            let ny = self.problem.outputs();
             self.controls.pop_front();
-            self.measurements.pop_front();
-            self.masks.pop_front();
+            self.measurements.drain(..ny);
+            self.masks.drain(..ny);
             self.dropped += 1;
         }
+        Ok(())
+    }
+
+    fn check(&self, y: &[f64]) -> Result<(), ProblemDataError> {
+        let ny = self.problem.outputs();
+        if y.len() == ny {
+            Ok(())
+        } else {
+            Err(ProblemDataError::Length {
+                name: "measurement",
+                expected: ny,
+                got: y.len(),
+            })
+        }
+    }
+
+    fn append(&mut self, y: &[f64]) {
+        self.problem.sensor().informative(y, &mut self.flags);
+        self.measurements.extend(y);
+        self.masks.extend(&self.flags);
     }
 
     /// Estimates the current state from the window. `guess` (one state per measurement)
@@ -137,11 +165,13 @@ where
                 self.problem.arrival = Some((self.solver.iterate().state(k), weight));
             }
         }
-        self.problem.set_window(
-            self.measurements.make_contiguous(),
-            self.masks.make_contiguous(),
-            self.controls.make_contiguous(),
-        );
+        self.problem
+            .set_window(
+                self.measurements.make_contiguous(),
+                self.masks.make_contiguous(),
+                self.controls.make_contiguous(),
+            )
+            .expect("the window is kept consistent by push");
         let newest = self.controls.back().copied().unwrap_or([0.0; NU]);
         let model = &self.problem.model;
         let prediction = if n > 0 {

@@ -4,7 +4,9 @@
 
 use nalgebra::{SMatrix, SVector};
 use recede::ekf::{Ekf, EkfError};
-use recede::model::{Discretized, Dynamics, Integrator, Measurement, RangeBearing, Scalar};
+use recede::model::{
+    measure, Discretized, Dynamics, Integrator, Measurement, RangeBearing, Scalar,
+};
 use recede::scenario::{EstimatorKind, Scenario, Startup};
 use recede::sim::ekf_estimator::EkfEstimator;
 use recede::sim::estimator::StateEstimator;
@@ -27,13 +29,19 @@ struct Linear2 {
     mask_second_when_first_negative: bool,
 }
 
-impl Measurement<2, 2> for Linear2 {
-    fn measure<S: Scalar>(&self, x: &[S; 2]) -> [S; 2] {
-        [x[0] + x[1] * 0.3, x[1]]
+impl Measurement<2> for Linear2 {
+    fn outputs(&self) -> usize {
+        2
     }
 
-    fn informative(&self, y: &[f64; 2]) -> [bool; 2] {
-        [true, !(self.mask_second_when_first_negative && y[0] < 0.0)]
+    fn measure_into<S: Scalar>(&self, x: &[S; 2], y: &mut [S]) {
+        y[0] = x[0] + x[1] * 0.3;
+        y[1] = x[1];
+    }
+
+    fn informative(&self, y: &[f64], out: &mut [bool]) {
+        out[0] = true;
+        out[1] = !(self.mask_second_when_first_negative && y[0] < 0.0);
     }
 }
 
@@ -95,12 +103,12 @@ fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-10 * (1.0 + a.abs().max(b.abs()))
 }
 
-fn linear_filters(mask: bool) -> (Ekf<Oscillator, Linear2, 2, 1, 2>, Kalman) {
+fn linear_filters(mask: bool) -> (Ekf<Oscillator, Linear2, 2, 1>, Kalman) {
     let model = Discretized::new(Oscillator, DT, Integrator::Euler);
     let sensor = Linear2 {
         mask_second_when_first_negative: mask,
     };
-    let ekf = Ekf::new(model, sensor, [0.5, -0.2], [0.3, 0.2], [Q_STD], R_STD).unwrap();
+    let ekf = Ekf::new(model, sensor, [0.5, -0.2], [0.3, 0.2], [Q_STD], &R_STD).unwrap();
     let kf = Kalman {
         x: SVector::from([0.5, -0.2]),
         p: SMatrix::from_diagonal(&SVector::from([0.3, 0.2])),
@@ -108,7 +116,7 @@ fn linear_filters(mask: bool) -> (Ekf<Oscillator, Linear2, 2, 1, 2>, Kalman) {
     (ekf, kf)
 }
 
-fn assert_same(ekf: &Ekf<Oscillator, Linear2, 2, 1, 2>, kf: &Kalman, k: usize) {
+fn assert_same(ekf: &Ekf<Oscillator, Linear2, 2, 1>, kf: &Kalman, k: usize) {
     for i in 0..2 {
         assert!(
             close(ekf.state()[i], kf.x[i]),
@@ -194,12 +202,12 @@ fn bad_noise_settings_are_refused() {
     let sensor = || Linear2 {
         mask_second_when_first_negative: false,
     };
-    let err = Ekf::new(model, sensor(), [0.0; 2], [1.0; 2], [-0.1], R_STD).unwrap_err();
+    let err = Ekf::new(model, sensor(), [0.0; 2], [1.0; 2], [-0.1], &R_STD).unwrap_err();
     assert_eq!(
         err.to_string(),
         "actuator_std[0]: must be finite and not negative, got -0.1"
     );
-    let err = Ekf::new(model, sensor(), [0.0; 2], [1.0; 2], [0.1], [0.1, f64::NAN]).unwrap_err();
+    let err = Ekf::new(model, sensor(), [0.0; 2], [1.0; 2], [0.1], &[0.1, f64::NAN]).unwrap_err();
     assert!(err.to_string().starts_with("sensor_std[1]"), "{err}");
     let err = Ekf::new(
         model,
@@ -207,11 +215,11 @@ fn bad_noise_settings_are_refused() {
         [0.0; 2],
         [1.0, f64::INFINITY],
         [0.1],
-        R_STD,
+        &R_STD,
     )
     .unwrap_err();
     assert!(err.to_string().starts_with("prior_variance[1]"), "{err}");
-    assert!(Ekf::new(model, sensor(), [f64::NAN, 0.0], [1.0; 2], [0.1], R_STD).is_err());
+    assert!(Ekf::new(model, sensor(), [f64::NAN, 0.0], [1.0; 2], [0.1], &R_STD).is_err());
 }
 
 /// A heading measured directly, as an angle.
@@ -227,13 +235,17 @@ impl Dynamics<1, 1> for Heading {
 #[derive(Debug)]
 struct Compass;
 
-impl Measurement<1, 1> for Compass {
-    fn measure<S: Scalar>(&self, x: &[S; 1]) -> [S; 1] {
-        [x[0]]
+impl Measurement<1> for Compass {
+    fn outputs(&self) -> usize {
+        1
     }
 
-    fn angle_outputs(&self) -> [bool; 1] {
-        [true]
+    fn measure_into<S: Scalar>(&self, x: &[S; 1], y: &mut [S]) {
+        y[0] = x[0];
+    }
+
+    fn angle_outputs(&self, out: &mut [bool]) {
+        out.fill(true);
     }
 }
 
@@ -241,7 +253,7 @@ impl Measurement<1, 1> for Compass {
 fn angle_innovations_are_wrapped() {
     let pi = std::f64::consts::PI;
     let model = Discretized::new(Heading, 0.1, Integrator::Euler);
-    let mut ekf = Ekf::new(model, Compass, [pi - 0.05], [0.01], [0.1], [0.1]).unwrap();
+    let mut ekf = Ekf::new(model, Compass, [pi - 0.05], [0.01], [0.1], &[0.1]).unwrap();
     // The true heading is 0.1 further on, across the wrap: it reads -pi + 0.05.
     let out = ekf.update(&[-pi + 0.05]).unwrap();
     assert!(
@@ -266,14 +278,14 @@ fn the_covariance_stays_symmetric_and_positive_with_precise_sensors() {
         [1.0, 1.0, 0.3],
         [1.0, 1.0, 1.0],
         [1e-4, 1e-4],
-        [1e-6, 1e-6],
+        &[1e-6, 1e-6],
     )
     .unwrap();
     let mut x = [1.0, 1.0, 0.3];
     for k in 0..500 {
         let u = [0.3 * wiggle(k, 0.0), 0.5 * wiggle(k, 1.0)];
         x = model.step(&x, &u);
-        let y = RangeBearing::default().measure(&x);
+        let y = measure(&RangeBearing::default(), &x);
         ekf.predict(&u).unwrap();
         ekf.update(&y).unwrap();
         let p = ekf.covariance();

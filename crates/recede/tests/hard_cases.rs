@@ -10,7 +10,7 @@ use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
 use recede::mhe::Mhe;
-use recede::model::{wrap_angle, Discretized, Integrator, Measurement, RangeBearing, Unicycle};
+use recede::model::{measure, wrap_angle, Discretized, Integrator, RangeBearing, Unicycle};
 use recede::mpc::Mpc;
 use recede::ocp::{Bounds, EstimationOcp, TrackingOcp};
 use recede::scenario::{EstimatorKind, Scenario, Startup};
@@ -142,29 +142,30 @@ fn a_goal_outside_the_bounds_is_a_scenario_error_and_a_solvable_problem() {
 #[test]
 fn the_mhe_masks_a_bearing_at_zero_range_and_survives_nan_measurements() {
     let sensor = RangeBearing::default();
-    let mut ocp = EstimationOcp::new(MODEL, sensor, [1000.0, 38.0], [1000.0, 38.0]);
+    let mut ocp =
+        EstimationOcp::new(MODEL, sensor.clone(), &[1000.0, 38.0], [1000.0, 38.0]).unwrap();
     ocp.state_bounds = Bounds::new([-4.0, -4.0, -PI / 2.0], [4.0, 4.0, PI / 2.0]);
     let mut mhe = Mhe::new(ocp, 5, [0.0, 0.0, 0.0], SolverSettings::default()).unwrap();
     // At the sensor: zero range, a bearing with no value.
-    mhe.push_first([0.0, 0.7]);
+    mhe.push_first(&[0.0, 0.7]).unwrap();
     let mut x = [0.0, 0.0, 0.0];
     for k in 0..8 {
         let u = [0.3, 0.1];
         x = MODEL.step(&x, &u);
-        let y = sensor.measure(&x);
-        mhe.push(u, y);
+        let y = measure(&sensor, &x);
+        mhe.push(u, &y).unwrap();
         let out = mhe.solve(None);
         assert!(out.estimate.iter().all(|v| v.is_finite()), "step {k}");
         assert_eq!(out.info.status, SolveStatus::Converged, "step {k}");
         if k < 5 {
             // Until the window slides past it, the first measurement's bearing is masked.
-            assert_eq!(mhe.problem().masks[0], [true, false], "step {k}");
+            assert_eq!(mhe.problem().mask(0), [true, false], "step {k}");
         }
     }
     assert!((mhe.estimate()[0] - x[0]).hypot(mhe.estimate()[1] - x[1]) < 1e-3);
     // A NaN range: the solve reports it and the estimate is the model prediction.
     let before = mhe.estimate();
-    mhe.push([0.3, 0.1], [f64::NAN, 0.2]);
+    mhe.push([0.3, 0.1], &[f64::NAN, 0.2]).unwrap();
     let out = mhe.solve(None);
     assert_eq!(out.info.status, SolveStatus::NonFinite);
     assert!(out.fallback);

@@ -179,19 +179,19 @@ fn tracking(case: &Case) -> TrackingOcp<Unicycle, 3, 2> {
     ocp
 }
 
-fn estimation(case: &Case) -> EstimationOcp<Unicycle, RangeBearing, 3, 2, 2> {
+fn estimation(case: &Case) -> EstimationOcp<Unicycle, RangeBearing, 3, 2> {
     let model = Discretized::new(Unicycle, case.dt, case.integrator);
     let mut ocp = EstimationOcp::new(
         model,
         RangeBearing::default(),
-        case.measurement_weight.unwrap(),
+        &case.measurement_weight.unwrap(),
         case.control_weight.unwrap(),
-    );
-    ocp.set_window(
-        case.measurements.as_ref().unwrap(),
-        case.masks.as_ref().unwrap(),
-        case.controls.as_ref().unwrap(),
-    );
+    )
+    .unwrap();
+    let flat_y: Vec<f64> = case.measurements.as_ref().unwrap().concat();
+    let flat_m: Vec<bool> = case.masks.as_ref().unwrap().concat();
+    ocp.set_window(&flat_y, &flat_m, case.controls.as_ref().unwrap())
+        .unwrap();
     ocp.arrival = case.arrival.as_ref().map(|a| (a.mean, a.weight));
     ocp.state_bounds = bounds(&case.state_lower, &case.state_upper);
     ocp.control_bounds = bounds(&case.control_lower, &case.control_upper);

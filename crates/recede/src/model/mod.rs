@@ -22,12 +22,12 @@
 
 mod angle;
 mod discrete;
-mod range_bearing;
+mod sensors;
 mod unicycle;
 
 pub use angle::wrap_angle;
 pub use discrete::{Discretized, Integrator, StepDerivatives};
-pub use range_bearing::RangeBearing;
+pub use sensors::{Heading, PositionFix, RangeBearing, Sensor, SensorSuite};
 pub use unicycle::Unicycle;
 
 use nalgebra::{SMatrix, SVector};
@@ -120,47 +120,102 @@ pub struct PlanarPose {
     pub heading: Option<usize>,
 }
 
-/// Hand-written derivatives of a measurement at one state (see
-/// [`Measurement::measure_derivatives`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MeasurementDerivatives<const NX: usize, const NY: usize> {
-    /// `h(x)`.
-    pub h: [f64; NY],
-    /// The gradient of each output.
-    pub gradient: [SVector<f64, NX>; NY],
-    /// The Hessian of each output.
-    pub hessian: [SMatrix<f64, NX, NX>; NY],
-}
+/// Receives the hand-written derivatives of one output at a time (see
+/// [`Measurement::measure_derivatives`]): the output index, its value `h_i(x)`, its
+/// gradient and its Hessian.
+pub type OutputSink<'a, const NX: usize> =
+    dyn FnMut(usize, f64, &SVector<f64, NX>, &SMatrix<f64, NX, NX>) + 'a;
 
-/// A measurement `y = h(x)` with `NY` outputs.
-pub trait Measurement<const NX: usize, const NY: usize> {
-    /// The noise-free measurement of state `x`.
-    fn measure<S: Scalar>(&self, x: &[S; NX]) -> [S; NY];
+/// A measurement `y = h(x)` of a state with `NX` components; the number of outputs is known
+/// at run time ([`Measurement::outputs`]), so that sensors compose into a list
+/// ([`SensorSuite`]).
+///
+/// Every slice argument has exactly [`Measurement::outputs`] entries.
+pub trait Measurement<const NX: usize> {
+    /// The number of outputs `NY`.
+    fn outputs(&self) -> usize;
 
-    /// Optional hand-written derivatives of every output at `x`. The default, `None`,
-    /// lets the solver differentiate [`Measurement::measure`] automatically; the built-in
-    /// range-bearing sensor supplies them for speed (checked against automatic
-    /// differentiation in its tests).
-    fn measure_derivatives(&self, _x: &[f64; NX]) -> Option<MeasurementDerivatives<NX, NY>> {
-        None
+    /// The noise-free measurement of state `x`, written into `y`.
+    fn measure_into<S: Scalar>(&self, x: &[S; NX], y: &mut [S]);
+
+    /// The measurement the simulated sensor produces for the ground truth `x` (noise
+    /// aside). The default is [`Measurement::measure_into`]; a sensor whose model carries a
+    /// solver guard (the range-bearing sensor's smoothing near zero range) returns the
+    /// physical value instead.
+    fn simulate_into(&self, x: &[f64; NX], y: &mut [f64]) {
+        self.measure_into(x, y);
     }
 
-    /// Which outputs are angles (residuals `y - h(x)` are wrapped to (-pi, pi]).
-    fn angle_outputs(&self) -> [bool; NY] {
-        [false; NY]
+    /// Optional hand-written derivatives: calls `sink(i, h_i, grad h_i, hess h_i)` once for
+    /// every output `i` and returns `true`. The default, `false`, lets the solver
+    /// differentiate [`Measurement::measure_into`] automatically; the built-in sensors
+    /// supply them for speed (checked against automatic differentiation in their tests).
+    fn measure_derivatives(&self, _x: &[f64; NX], _sink: &mut OutputSink<'_, NX>) -> bool {
+        false
+    }
+
+    /// Which outputs are angles (residuals `y - h(x)` are wrapped to (-pi, pi]), written
+    /// into `out`. The default: none.
+    fn angle_outputs(&self, out: &mut [bool]) {
+        out.fill(false);
     }
 
     /// The outputs' names, used for record columns (`<name>_meas`) and figure labels. The
     /// default is `y0`, `y1`, ...
     fn output_names(&self) -> Vec<String> {
-        (0..NY).map(|i| format!("y{i}")).collect()
+        (0..self.outputs()).map(|i| format!("y{i}")).collect()
     }
 
-    /// Which outputs of a received measurement `y` carry information.
+    /// The names of the noise channels, one per output, used as noise CSV columns. The
+    /// default is `d<output name>`.
+    fn noise_names(&self) -> Vec<String> {
+        self.output_names()
+            .into_iter()
+            .map(|n| format!("d{n}"))
+            .collect()
+    }
+
+    /// Which outputs of a received measurement `y` carry information, written into `out`.
     ///
     /// Outputs flagged `false` are masked by estimators (for example the bearing taken at
     /// (almost) zero range, which has no value). The default trusts every output.
-    fn informative(&self, _y: &[f64; NY]) -> [bool; NY] {
-        [true; NY]
+    fn informative(&self, _y: &[f64], out: &mut [bool]) {
+        out.fill(true);
     }
+
+    /// A planar position `[px, py]` implied by the measurement `y` alone (with the
+    /// informative flags `informative`), when the sensor can tell: an estimator's first
+    /// guess. The default: `None`.
+    fn position_hint(&self, _y: &[f64], _informative: &[bool]) -> Option<[f64; 2]> {
+        None
+    }
+}
+
+/// The measurement `h(x)` as a new vector (a convenience over
+/// [`Measurement::measure_into`]).
+pub fn measure<S: Scalar, H: Measurement<NX> + ?Sized, const NX: usize>(
+    sensor: &H,
+    x: &[S; NX],
+) -> Vec<S> {
+    let mut y = vec![S::from(0.0); sensor.outputs()];
+    sensor.measure_into(x, &mut y);
+    y
+}
+
+/// The informative flags of `y` as a new vector (see [`Measurement::informative`]).
+pub fn informative<H: Measurement<NX> + ?Sized, const NX: usize>(
+    sensor: &H,
+    y: &[f64],
+) -> Vec<bool> {
+    let mut out = vec![true; sensor.outputs()];
+    sensor.informative(y, &mut out);
+    out
+}
+
+/// The angle flags of a sensor's outputs as a new vector (see
+/// [`Measurement::angle_outputs`]).
+pub fn angle_outputs<H: Measurement<NX> + ?Sized, const NX: usize>(sensor: &H) -> Vec<bool> {
+    let mut out = vec![false; sensor.outputs()];
+    sensor.angle_outputs(&mut out);
+    out
 }

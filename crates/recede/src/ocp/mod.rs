@@ -18,7 +18,7 @@ mod estimation;
 mod obstacle;
 mod tracking;
 
-pub use estimation::EstimationOcp;
+pub use estimation::{EstimationOcp, ProblemDataError};
 pub use obstacle::CircleObstacle;
 pub use tracking::TrackingOcp;
 

@@ -22,7 +22,7 @@ use std::time::Instant;
 /// The EKF for the unicycle and the range-bearing sensor at the origin.
 #[derive(Debug, Clone)]
 pub struct EkfEstimator {
-    ekf: Ekf<Unicycle, RangeBearing, 3, 2, 2>,
+    ekf: Ekf<Unicycle, RangeBearing, 3, 2>,
     prior_variance: [f64; 3],
     growing: bool,
 }
@@ -39,7 +39,7 @@ impl EkfEstimator {
             scenario.start,
             prior_variance,
             scenario.noise.actuator_std,
-            scenario.noise.sensor_std,
+            &scenario.noise.sensor_std,
         )?;
         Ok(Self {
             ekf,
@@ -49,7 +49,7 @@ impl EkfEstimator {
     }
 
     /// The underlying filter.
-    pub fn ekf(&self) -> &Ekf<Unicycle, RangeBearing, 3, 2, 2> {
+    pub fn ekf(&self) -> &Ekf<Unicycle, RangeBearing, 3, 2> {
         &self.ekf
     }
 
@@ -90,7 +90,9 @@ impl StateEstimator for EkfEstimator {
             Ok(_) => SolveStatus::Converged,
             Err(EkfError::NonFinite(_)) => SolveStatus::NonFinite,
             Err(EkfError::SingularInnovation) => SolveStatus::Stalled,
-            Err(EkfError::InvalidNoise { .. }) => SolveStatus::InvalidProblem,
+            Err(EkfError::InvalidNoise { .. } | EkfError::Length { .. }) => {
+                SolveStatus::InvalidProblem
+            }
         };
         EstimatorStep {
             estimate: self.ekf.state(),

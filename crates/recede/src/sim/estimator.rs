@@ -38,7 +38,7 @@ pub trait StateEstimator {
 /// The seed's MHE as a [`StateEstimator`].
 #[derive(Debug, Clone)]
 pub struct MheEstimator {
-    mhe: Mhe<Unicycle, RangeBearing, 3, 2, 2>,
+    mhe: Mhe<Unicycle, RangeBearing, 3, 2>,
     /// The estimate at the time of each measurement in the window (for the first guess).
     estimates: std::collections::VecDeque<[f64; 3]>,
     window: usize,
@@ -52,9 +52,10 @@ impl MheEstimator {
         let mut ocp = EstimationOcp::new(
             model,
             RangeBearing::default(),
-            scenario.measurement_weight(),
+            &scenario.measurement_weight(),
             scenario.control_noise_weight(),
-        );
+        )
+        .expect("two weights for the two outputs");
         ocp.state_bounds = scenario.estimator.state_bounds();
         ocp.control_bounds = scenario.estimator.control_bounds();
         let window = scenario.estimator.horizon;
@@ -71,7 +72,7 @@ impl MheEstimator {
     }
 
     /// The underlying MHE.
-    pub fn mhe(&self) -> &Mhe<Unicycle, RangeBearing, 3, 2, 2> {
+    pub fn mhe(&self) -> &Mhe<Unicycle, RangeBearing, 3, 2> {
         &self.mhe
     }
 
@@ -86,12 +87,12 @@ impl MheEstimator {
     /// informative), headings from the estimates at those times.
     fn first_guess(&self) -> Vec<[f64; 3]> {
         let problem = self.mhe.problem();
-        let n = problem.measurements.len();
+        let n = problem.measurement_count();
         (0..n)
             .map(|k| {
                 let known = self.estimates[k.min(self.estimates.len() - 1)];
-                let y = problem.measurements[k];
-                if problem.masks[k][1] {
+                let y = problem.measurement(k);
+                if problem.mask(k)[1] {
                     [y[0] * y[1].cos(), y[0] * y[1].sin(), known[2]]
                 } else {
                     known
@@ -103,20 +104,20 @@ impl MheEstimator {
 
 impl StateEstimator for MheEstimator {
     fn start(&mut self, x0: [f64; 3], y0: [f64; 2]) {
-        self.mhe.push_first(y0);
+        let _ = self.mhe.push_first(&y0);
         self.mhe.set_estimate(x0);
         self.estimates.clear();
         self.remember(x0);
     }
 
     fn observe_known(&mut self, u_cmd: [f64; 2], y: [f64; 2], x_true: [f64; 3]) {
-        self.mhe.push(u_cmd, y);
+        let _ = self.mhe.push(u_cmd, &y);
         self.mhe.set_estimate(x_true);
         self.remember(x_true);
     }
 
     fn update(&mut self, u_cmd: [f64; 2], y: [f64; 2]) -> EstimatorStep {
-        self.mhe.push(u_cmd, y);
+        let _ = self.mhe.push(u_cmd, &y);
         let previous = self.mhe.estimate();
         // The estimate at the newest measurement's time is not known yet: the previous one
         // stands in for it in the first guess.

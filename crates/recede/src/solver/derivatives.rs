@@ -460,16 +460,18 @@ mod tests {
         ocp
     }
 
-    fn estimation(integrator: Integrator) -> EstimationOcp<Unicycle, RangeBearing, 3, 2, 2> {
+    fn estimation(integrator: Integrator) -> EstimationOcp<Unicycle, RangeBearing, 3, 2> {
         let model = Discretized::new(Unicycle, 0.1, integrator);
         let mut ocp = EstimationOcp::new(
             model,
             RangeBearing::default(),
+            &[1000.0, 38.2],
             [1000.0, 38.2],
-            [1000.0, 38.2],
-        );
-        let ys = [[1.0, 0.7], [1.1, 0.8], [-1.2, 3.1]];
-        ocp.set_window(&ys, &[[true, true]; 3], &[[0.3, 0.1], [0.4, -0.2]]);
+        )
+        .unwrap();
+        let ys = [1.0, 0.7, 1.1, 0.8, -1.2, 3.1];
+        ocp.set_window(&ys, &[true; 6], &[[0.3, 0.1], [0.4, -0.2]])
+            .unwrap();
         ocp.arrival = Some(([0.5, 0.6, 0.1], [10.0, 10.0, 5.0]));
         ocp.state_bounds = Bounds::free();
         ocp
