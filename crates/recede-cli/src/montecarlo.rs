@@ -429,10 +429,6 @@ fn summary_non_finite(s: &RunSummary) -> usize {
         + p(&s.estimator_iterations)
 }
 
-fn estimation_error(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    recede::sim::estimator::state_distance(a, b)
-}
-
 fn failed(seed: u64, error: String) -> SeedResult {
     SeedResult {
         run: SeedRun {
@@ -474,7 +470,8 @@ fn run_seed(scenario: &Scenario, seed: u64) -> SeedResult {
     let started = Instant::now();
     let output = catch_unwind(AssertUnwindSafe(|| -> Result<RunOutput, String> {
         let mut noise = scenario.noise_source(seed).map_err(|e| e.to_string())?;
-        recede::sim::run(scenario, &mut noise, &LoopSettings::default()).map_err(|e| e.to_string())
+        recede::scenario::run(scenario, &mut noise, &LoopSettings::default())
+            .map_err(|e| e.to_string())
     }));
     let wall_time_s = started.elapsed().as_secs_f64();
     let out = match output {
@@ -504,8 +501,8 @@ fn run_seed(scenario: &Scenario, seed: u64) -> SeedResult {
                 final_time: s.final_time,
                 final_estimate_distance: s.final_estimate_distance,
                 final_truth_distance: s.final_truth_distance,
-                final_estimation_error: estimation_error(&out.final_estimate, &out.final_truth),
-                rmse: s.rmse,
+                final_estimation_error: out.final_estimation_error(),
+                rmse: std::array::from_fn(|i| s.rmse.get(i).copied().unwrap_or(0.0)),
                 mpc_iterations: s.mpc_iterations,
                 estimator_iterations: s.estimator_iterations,
                 mpc_fallbacks: s.mpc_fallbacks,

@@ -38,7 +38,7 @@ fn one_frame_per_step_at_the_scenario_pace() {
     let geo = animation::geometry(&ctx, &steps).unwrap();
     for k in [0, 30, 59] {
         let frame = &gif.frames[k].0;
-        let t = steps[k].truth;
+        let t = &steps[k].truth;
         let c = geo.to_pixel(t[0], t[1]);
         let r_px = (0.15 * geo.scale()).round() as i32;
         // Behind the heading mark (which points along theta) the body is filled.
@@ -52,7 +52,7 @@ fn one_frame_per_step_at_the_scenario_pace() {
             color_near(frame, w, h, edge, 3, rgb_of(palette::TRUTH)),
             "frame {k}: robot outline at {edge:?} (radius {r_px} px around {c:?})"
         );
-        let p = steps[k].predicted[8];
+        let p = &steps[k].predicted[8];
         assert!(
             color_near(
                 frame,
@@ -101,7 +101,7 @@ fn a_single_frame_can_be_rendered_on_its_own() {
     let rgb = animation::render_frame_rgb(&ctx, &steps, 12).unwrap();
     assert_eq!(rgb.len(), (w * h * 3) as usize);
     let geo = animation::geometry(&ctx, &steps).unwrap();
-    let t = steps[12].truth;
+    let t = &steps[12].truth;
     let back = geo.to_pixel(t[0] - 0.07 * t[2].cos(), t[1] - 0.07 * t[2].sin());
     assert!(color_near(&rgb, w, h, back, 2, rgb_of(palette::ROBOT)));
     let err = animation::render_frame_rgb(&ctx, &steps, 20).unwrap_err();

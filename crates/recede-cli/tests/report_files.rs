@@ -218,16 +218,16 @@ fn a_folder_that_cannot_be_written_is_an_io_error() {
 #[test]
 fn non_finite_records_are_drawn_without_failing() {
     let mut steps = arc_run(40, [0.0, -0.3]);
-    steps[12].truth = [f64::NAN, f64::NAN, f64::NAN];
-    steps[13].estimate = [f64::INFINITY, 0.0, f64::NEG_INFINITY];
-    steps[14].measurement = [f64::NAN, f64::NAN];
-    steps[15].predicted = vec![[1e300, -1e300, 0.0], [f64::NAN, 0.0, 0.0]];
+    steps[12].truth = vec![f64::NAN, f64::NAN, f64::NAN];
+    steps[13].estimate = vec![f64::INFINITY, 0.0, f64::NEG_INFINITY];
+    steps[14].measurement = vec![f64::NAN, f64::NAN];
+    steps[15].predicted = vec![vec![1e300, -1e300, 0.0], vec![f64::NAN, 0.0, 0.0]];
     steps[16].mpc.time_s = 0.0;
     steps[17].mpc.time_s = f64::NAN;
-    steps[18].control_applied = [f64::NAN, f64::INFINITY];
-    steps[19].truth = [1e308, -1e308, 1e308];
-    steps[20].measurement = [-1e308, 1e308];
-    steps[21].control_commanded = [1e308, -1e308];
+    steps[18].control_applied = vec![f64::NAN, f64::INFINITY];
+    steps[19].truth = vec![1e308, -1e308, 1e308];
+    steps[20].measurement = vec![-1e308, 1e308];
+    steps[21].control_commanded = vec![1e308, -1e308];
     let arts = report::render_report(&context(), &steps, &summary(&steps)).unwrap();
     assert_eq!(arts.len(), expected_names().len());
     // Still decodable, still the right size.

@@ -22,7 +22,7 @@ fn the_path_figure_draws_the_truth_where_it_was() {
     // The truth line (3 px wide) passes through the pixel of each recorded position, give
     // or take the rounding of the mapping.
     for k in (12..78).step_by(6) {
-        let p = steps[k].truth;
+        let p = &steps[k].truth;
         let at = geo.to_pixel(p[0], p[1]);
         assert!(
             color_near(&img, w, h, at, 2, truth),
@@ -34,7 +34,7 @@ fn the_path_figure_draws_the_truth_where_it_was() {
     // The (dashed) estimate is near its own points: within a dash gap of each.
     let mut hits = 0;
     for k in (12..78).step_by(6) {
-        let p = steps[k].estimate;
+        let p = &steps[k].estimate;
         if color_near(&img, w, h, geo.to_pixel(p[0], p[1]), 6, estimate) {
             hits += 1;
         }

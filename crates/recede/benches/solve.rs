@@ -5,11 +5,13 @@
 //! side-by-side comparison with CasADi is `cargo run --release -p recede --example compare`).
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use recede::estimator::Estimator;
+use recede::model::Unicycle;
+use recede::noise::{NoiseChannels, NoiseSource};
+use recede::scenario::build::{mhe as build_mhe, mpc as build_mpc_for, sensors};
+use recede::scenario::run;
 use recede::scenario::Scenario;
-use recede::sim::closed_loop::build_mpc;
-use recede::sim::estimator::{MheEstimator, StateEstimator};
-use recede::sim::noise::NoiseSource;
-use recede::sim::{run, LoopSettings};
+use recede::sim::LoopSettings;
 use recede::solver::SolverSettings;
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -17,7 +19,7 @@ use std::path::PathBuf;
 fn reference_noise() -> NoiseSource {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/reference/closed_loop_seed_noise.csv");
-    NoiseSource::replay_file(path).expect("reference noise")
+    NoiseSource::replay_file(path, &NoiseChannels::seed()).expect("reference noise")
 }
 
 /// The seed scenario from the reference start, and one closed-loop run of it.
@@ -28,15 +30,29 @@ fn seed_run() -> (Scenario, recede::sim::RunOutput) {
     (scenario, out)
 }
 
+fn build_mpc(
+    s: &Scenario,
+    settings: SolverSettings,
+) -> Result<recede::mpc::Mpc<Unicycle, 3, 2>, recede::solver::SettingsError> {
+    build_mpc_for(Unicycle, s, settings)
+}
+
+fn arr3(v: &[f64]) -> [f64; 3] {
+    [v[0], v[1], v[2]]
+}
+
+fn arr2(v: &[f64]) -> [f64; 2] {
+    [v[0], v[1]]
+}
+
 fn mpc(c: &mut Criterion) {
     let (scenario, out) = seed_run();
     let mid = out.steps.len() / 2;
-    let (x_prev, x_now) = (out.steps[mid - 1].estimate, out.steps[mid].estimate);
+    let x_now = arr3(&out.steps[mid].estimate);
     let mut warm = build_mpc(&scenario, SolverSettings::default()).expect("mpc");
     for s in &out.steps[..mid] {
-        warm.step(s.estimate);
+        warm.step(arr3(&s.estimate));
     }
-    let _ = x_prev;
     let mut group = c.benchmark_group("seed MPC (N = 30)");
     group.bench_function("warm", |b| {
         b.iter_batched(
@@ -81,14 +97,21 @@ fn mhe(c: &mut Criterion) {
     let mid = out.steps.len() / 2;
     // Replay the loop's estimator inputs up to `mid`, then time the next update.
     let build = |upto: usize| {
-        let mut e = MheEstimator::new(&scenario, SolverSettings::default()).expect("mhe");
-        e.start(out.steps[0].estimate, out.steps[0].measurement);
+        let mut e = build_mhe::<Unicycle, 3, 2>(
+            Unicycle,
+            sensors(&scenario),
+            &scenario,
+            SolverSettings::default(),
+        )
+        .expect("mhe");
+        e.start(arr3(&out.steps[0].estimate), &out.steps[0].measurement);
         for s in &out.steps[1..upto] {
             let prev = &out.steps[s.step - 1];
+            let u = arr2(&prev.control_commanded);
             if s.step < window {
-                e.observe_known(prev.control_commanded, s.measurement, s.truth);
+                e.observe_known(u, &s.measurement, arr3(&s.truth));
             } else {
-                e.update(prev.control_commanded, s.measurement);
+                e.update(u, &s.measurement);
             }
         }
         e
@@ -96,25 +119,25 @@ fn mhe(c: &mut Criterion) {
     let warm = build(mid);
     let first = build(window);
     let (u, y) = (
-        out.steps[mid - 1].control_commanded,
-        out.steps[mid].measurement,
+        arr2(&out.steps[mid - 1].control_commanded),
+        out.steps[mid].measurement.clone(),
     );
     let (u0, y0) = (
-        out.steps[window - 1].control_commanded,
-        out.steps[window].measurement,
+        arr2(&out.steps[window - 1].control_commanded),
+        out.steps[window].measurement.clone(),
     );
     let mut group = c.benchmark_group("seed MHE (N_MHE = 30)");
     group.bench_function("warm", |b| {
         b.iter_batched(
             || warm.clone(),
-            |mut e| black_box(e.update(u, y)),
+            |mut e| black_box(e.update(u, &y)),
             BatchSize::SmallInput,
         )
     });
     group.bench_function("cold (first window)", |b| {
         b.iter_batched(
             || first.clone(),
-            |mut e| black_box(e.update(u0, y0)),
+            |mut e| black_box(e.update(u0, &y0)),
             BatchSize::SmallInput,
         )
     });

@@ -10,10 +10,12 @@
 //! loop times and the ratios; then a cold MPC solve against the horizon N. Without the
 //! Python reference (no network to install CasADi) it prints recede's numbers alone.
 
+use recede::model::Unicycle;
+use recede::noise::{NoiseChannels, NoiseSource};
+use recede::scenario::build::mpc as build_mpc;
+use recede::scenario::run;
 use recede::scenario::Scenario;
-use recede::sim::closed_loop::build_mpc;
-use recede::sim::noise::NoiseSource;
-use recede::sim::{run, LoopSettings};
+use recede::sim::LoopSettings;
 use recede::solver::SolverSettings;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -39,7 +41,8 @@ fn recede_loop(root: &Path, repeats: usize) -> LoopTimes {
     let (mut mpc, mut mhe, mut whole) = (Vec::new(), Vec::new(), Vec::new());
     let mut steps = 0;
     for _ in 0..repeats {
-        let mut noise = NoiseSource::replay_file(&noise_file).expect("reference noise file");
+        let mut noise = NoiseSource::replay_file(&noise_file, &NoiseChannels::seed())
+            .expect("reference noise file");
         let t = Instant::now();
         let out = run(&scenario, &mut noise, &LoopSettings::default()).expect("seed run");
         whole.push(t.elapsed().as_secs_f64());
@@ -58,7 +61,8 @@ fn recede_loop(root: &Path, repeats: usize) -> LoopTimes {
 fn recede_cold_mpc(n: usize, repeats: usize) -> (f64, usize) {
     let mut scenario = Scenario::builtin("seed").expect("built-in seed");
     scenario.mpc.horizon = n;
-    let mut mpc = build_mpc(&scenario, SolverSettings::default()).expect("mpc");
+    let mut mpc =
+        build_mpc::<Unicycle, 3, 2>(Unicycle, &scenario, SolverSettings::default()).expect("mpc");
     let mut times = Vec::new();
     let mut iterations = 0;
     for _ in 0..repeats {

@@ -2,8 +2,9 @@
 //!
 //! `cargo run --release -p recede --example seed_loop`
 
+use recede::scenario::run;
 use recede::scenario::Scenario;
-use recede::sim::{run, LoopSettings};
+use recede::sim::LoopSettings;
 use std::time::Instant;
 
 fn main() {

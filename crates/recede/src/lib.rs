@@ -5,9 +5,10 @@
 //! structure-exploiting primal-dual interior-point method whose Newton step is a Riccati
 //! recursion over the stages (cost linear in the horizon).
 //!
-//! Data flows one way: a [`scenario`] builds problems ([`ocp`]) over a [`model`]; the
-//! [`mpc`] controller and the [`mhe`] estimator solve them with the [`solver`]; the
-//! simulation loop ([`sim`]) calls both and emits records for reports.
+//! The layers depend one way: [`model`] (dynamics, sensors) <- [`ocp`] (problems) <-
+//! [`solver`] <- [`mpc`] / [`mhe`] / [`ekf`] <- [`estimator`] (one interface for the MHE
+//! and the EKF) <- [`sim`] (the generic closed loop and its records; [`noise`] feeds it) <-
+//! [`scenario`] (files, validation, presets, and building the loop).
 
 #![warn(missing_docs)]
 // Index loops over small fixed dimensions mirror the mathematics (and the matrices they
@@ -15,9 +16,11 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod ekf;
+pub mod estimator;
 pub mod mhe;
 pub mod model;
 pub mod mpc;
+pub mod noise;
 pub mod ocp;
 pub mod scenario;
 pub mod sim;

@@ -1,9 +1,12 @@
 //! The seed closed loop against CasADi + IPOPT: the same noise sequence (recorded by
 //! `reference/generate.py --closed-loop`) must give the same trajectory to 1e-6.
 
+use recede::estimator::Outcome;
+use recede::noise::{NoiseChannels, NoiseSource};
+use recede::scenario::run;
 use recede::scenario::Scenario;
-use recede::sim::noise::NoiseSource;
-use recede::sim::{run, LoopSettings};
+use recede::sim::LoopSettings;
+use recede::solver::SolveStatus;
 use recede::solver::SolverSettings;
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -32,7 +35,8 @@ fn seed_closed_loop_matches_ipopt() {
     let mut scenario = Scenario::builtin("seed").unwrap();
     scenario.start = reference.start;
     scenario.validate().unwrap();
-    let mut noise = NoiseSource::replay_file(data(&reference.noise_file)).unwrap();
+    let mut noise =
+        NoiseSource::replay_file(data(&reference.noise_file), &NoiseChannels::seed()).unwrap();
     // IPOPT solved at 1e-12 and the loop amplifies solver error about 100-fold (the
     // estimate feeds the next plan), so the comparison runs both solvers at 1e-10.
     let tight = SolverSettings {
@@ -71,9 +75,17 @@ fn seed_closed_loop_matches_ipopt() {
                 reference.u_cmd[i]
             );
         }
-        assert_eq!(s.mpc.status, "converged", "step {i}");
+        assert_eq!(
+            s.mpc.status,
+            Outcome::Solved(SolveStatus::Converged),
+            "step {i}"
+        );
         if let Some(e) = &s.estimator {
-            assert_eq!(e.status, "converged", "step {i}");
+            assert_eq!(
+                e.status,
+                Outcome::Solved(SolveStatus::Converged),
+                "step {i}"
+            );
         }
     }
     for j in 0..3 {

@@ -4,14 +4,13 @@
 
 use nalgebra::{SMatrix, SVector};
 use recede::ekf::{Ekf, EkfError};
+use recede::estimator::{EkfEstimator, Estimator, FilterFailure, Outcome};
 use recede::model::{
     measure, Discretized, Dynamics, Integrator, Measurement, RangeBearing, Scalar,
 };
+use recede::scenario::run;
 use recede::scenario::{EstimatorKind, Scenario, Startup};
-use recede::sim::ekf_estimator::EkfEstimator;
-use recede::sim::estimator::StateEstimator;
-use recede::sim::{run, LoopSettings};
-use recede::solver::SolveStatus;
+use recede::sim::LoopSettings;
 
 /// A damped oscillator driven by a force: linear, so the EKF is the Kalman filter.
 #[derive(Debug, Clone, Copy)]
@@ -301,19 +300,33 @@ fn the_covariance_stays_symmetric_and_positive_with_precise_sensors() {
 fn the_estimator_falls_back_on_bad_data_and_masks_zero_range() {
     let mut s = Scenario::builtin("seed").unwrap();
     s.estimator.kind = EstimatorKind::Ekf;
-    let mut est = EkfEstimator::new(&s).unwrap();
-    est.start([0.0, 0.0, 0.0], [0.0, 0.0]);
+    let prior_variance = s.estimator.prior_std.map(|v| v * v);
+    let model = Discretized::new(recede::model::Unicycle, s.dt, s.integrator);
+    let ekf = Ekf::new(
+        model,
+        RangeBearing::default(),
+        s.start,
+        prior_variance,
+        s.noise.actuator_std,
+        &s.noise.sensor_std,
+    )
+    .unwrap();
+    let mut est = EkfEstimator::new(ekf, prior_variance, false);
+    est.start([0.0, 0.0, 0.0], &[0.0, 0.0]);
     // At the sensor: the bearing is masked, the range alone keeps the estimate finite.
-    let step = est.update([0.1, 0.0], [0.0, 1.234]);
-    assert!(!step.fallback && step.status == SolveStatus::Converged);
+    let step = est.update([0.1, 0.0], &[0.0, 1.234]);
+    assert!(!step.fallback && step.outcome == Outcome::Filtered);
     assert!(step.estimate.iter().all(|v| v.is_finite()));
     let before = step.estimate;
-    let step = est.update([f64::NAN, 0.0], [0.01, 0.0]);
+    let step = est.update([f64::NAN, 0.0], &[0.01, 0.0]);
     assert!(step.fallback);
-    assert_eq!(step.status, SolveStatus::NonFinite);
+    assert_eq!(
+        step.outcome,
+        Outcome::FilterFailed(FilterFailure::NonFinite)
+    );
     assert_eq!(step.estimate, before);
     // observe_known holds the truth.
-    est.observe_known([0.0, 0.0], [1.0, 0.5], [0.8, 0.4, 0.2]);
+    est.observe_known([0.0, 0.0], &[1.0, 0.5], [0.8, 0.4, 0.2]);
     assert_eq!(est.ekf().state(), [0.8, 0.4, 0.2]);
     assert!((est.ekf().covariance()[(0, 0)] - 0.01).abs() < 1e-15);
 }
@@ -358,7 +371,7 @@ fn in_the_seed_scenario_the_ekf_tracks_the_truth_to_a_few_cm() {
             assert!(out.steps.iter().all(|st| st
                 .estimator
                 .as_ref()
-                .is_none_or(|e| e.status == "converged")));
+                .is_none_or(|e| e.status == Outcome::Filtered)));
         }
     }
 }

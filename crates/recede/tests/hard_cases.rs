@@ -13,8 +13,9 @@ use recede::mhe::Mhe;
 use recede::model::{measure, wrap_angle, Discretized, Integrator, RangeBearing, Unicycle};
 use recede::mpc::Mpc;
 use recede::ocp::{Bounds, EstimationOcp, TrackingOcp};
+use recede::scenario::run;
 use recede::scenario::{EstimatorKind, Scenario, Startup};
-use recede::sim::{run, LoopSettings, RunOutput};
+use recede::sim::{LoopSettings, RunOutput};
 use recede::solver::{SolveStatus, Solver, SolverSettings};
 
 const MODEL: Discretized<Unicycle> = Discretized {

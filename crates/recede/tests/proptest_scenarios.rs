@@ -10,11 +10,16 @@ use std::f64::consts::PI;
 use proptest::prelude::*;
 use proptest::test_runner::Config;
 use recede::model::Integrator;
+use recede::scenario::run;
 use recede::scenario::{self, EstimatorKind, Scenario, Startup, Weighting};
-use recede::sim::{run, LoopSettings};
+use recede::sim::LoopSettings;
 
-const STATUSES: [&str; 7] = [
+const STATUSES: [&str; 11] = [
     "converged",
+    "acceptable",
+    "filtered",
+    "filter_non_finite",
+    "filter_singular_innovation",
     "max_iterations",
     "time_limit",
     "infeasible",

@@ -1,7 +1,7 @@
 //! The scenario and noise APIs as a user of the library sees them.
 
+use recede::noise::{self, NoiseChannels, NoiseSource, StepNoise};
 use recede::scenario::{self, Scenario, ScenarioError};
-use recede::sim::noise::{self, NoiseSource, StepNoise};
 
 #[test]
 fn every_preset_loads_from_its_shipped_text_and_round_trips() {
@@ -71,15 +71,20 @@ fn a_run_records_its_noise_and_replays_it_bit_for_bit() {
     let dir = std::env::temp_dir().join(format!("recede-noise-it-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("noise.csv");
-    noise::write_csv_file(&path, &recorded).unwrap();
-    let mut replay = NoiseSource::replay_file(&path).unwrap();
+    noise::write_csv_file(&path, &NoiseChannels::seed(), &recorded).unwrap();
+    let mut replay = NoiseSource::replay_file(&path, &NoiseChannels::seed()).unwrap();
     assert_eq!(replay.available_steps(), Some(steps));
     for (k, n) in recorded.iter().enumerate() {
         let r = replay.sample(k).unwrap();
-        assert_eq!(r.dv.to_bits(), n.dv.to_bits());
-        assert_eq!(r.domega.to_bits(), n.domega.to_bits());
-        assert_eq!(r.dr.to_bits(), n.dr.to_bits());
-        assert_eq!(r.dalpha.to_bits(), n.dalpha.to_bits());
+        let bits = |n: &StepNoise| -> Vec<u64> {
+            n.actuator
+                .iter()
+                .chain(&n.sensor)
+                .map(|v| v.to_bits())
+                .collect()
+        };
+        assert_eq!(bits(&r), bits(n));
+        assert_eq!((r.actuator.len(), r.sensor.len()), (2, 2));
     }
     let err = replay.sample(steps).unwrap_err();
     println!("{err}");

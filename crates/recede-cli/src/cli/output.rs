@@ -123,9 +123,9 @@ pub struct SummaryFile {
     /// `estimator_time` are null without timing.
     pub summary: Value,
     /// Ground truth at the end of the run.
-    pub final_truth: [f64; 3],
+    pub final_truth: Vec<f64>,
     /// Estimate at the end of the run.
-    pub final_estimate: [f64; 3],
+    pub final_estimate: Vec<f64>,
     /// Wall-clock figures, null without timing.
     pub timing: Option<Timing>,
     /// The full scenario. JSON has no infinity: open bounds are the strings `"inf"` and
@@ -163,8 +163,8 @@ impl SummaryFile {
             noise,
             timing_recorded: timing.is_some(),
             summary,
-            final_truth: output.final_truth,
-            final_estimate: output.final_estimate,
+            final_truth: output.final_truth.clone(),
+            final_estimate: output.final_estimate.clone(),
             timing,
             scenario: scenario_json(scenario),
         }

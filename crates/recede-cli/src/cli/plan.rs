@@ -3,8 +3,7 @@
 use std::fmt::Write as _;
 
 use clap::Args;
-use recede::scenario::DEFAULT_SCENARIO;
-use recede::sim::closed_loop::{build_mpc, set_reference};
+use recede::scenario::{build_planner, DEFAULT_SCENARIO};
 use recede::solver::SolverSettings;
 use serde::Serialize;
 use serde_json::Value;
@@ -84,12 +83,12 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
     let x = args.state;
     check_state(scenario, &x)?;
 
-    let mut mpc = build_mpc(scenario, SolverSettings::default())
+    // The scenario builds the MPC, with its reference at t = 0.
+    let mut mpc = build_planner(scenario, SolverSettings::default())
         .map_err(|e| CliError::failure(e.to_string()))?;
-    set_reference(&mut mpc, scenario, 0.0);
-    let step = mpc.step(x);
-    let states = mpc.predicted_states();
-    let controls = mpc.planned_controls();
+    let step = mpc.plan(&x);
+    let states = &step.states;
+    let controls = &step.controls;
     let info = step.info;
     let converged = info.status.is_usable();
 

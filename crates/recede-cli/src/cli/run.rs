@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use recede::scenario::{ReferenceKind, Scenario, DEFAULT_SCENARIO};
-use recede::sim::noise::{self, NoiseSource};
+use recede::noise::{self, NoiseSource};
+use recede::scenario::{self as scenarios, ReferenceKind, Scenario, DEFAULT_SCENARIO};
 use recede::sim::record::{RunSummary, StepRecord};
-use recede::sim::{self, LoopSettings, RunOutput, SimError};
+use recede::sim::{LoopSettings, RunOutput, SimError};
 use recede_cli::report::{self, ReportContext};
 
 use super::error::CliError;
@@ -98,9 +98,11 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     // Every input is checked before anything runs or is written.
     let loaded = source::load(&args.scenario)?;
     let scenario = &loaded.scenario;
+    let simulation = scenarios::build(scenario, &LoopSettings::default()).map_err(build_error)?;
+    let channels = simulation.noise_channels();
     let (mut noise_source, origin) = match &args.noise {
         Some(path) => {
-            let replay = NoiseSource::replay_file(path)
+            let replay = NoiseSource::replay_file(path, &channels)
                 .map_err(|e| CliError::bad_input(format!("--noise: {e}")))?;
             let file = path.display().to_string();
             (replay, NoiseOrigin::Replay { file })
@@ -122,7 +124,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     let progress = Progress::new();
     progress.say(&format!("running {} ...", scenario.name));
     let started = Instant::now();
-    let result = sim::run(scenario, &mut noise_source, &LoopSettings::default());
+    let result = simulation.run(&mut noise_source);
     let loop_s = started.elapsed().as_secs_f64();
     let output = result.map_err(|e| {
         progress.clear();
@@ -186,6 +188,14 @@ pub fn default_folder(name: &str, origin: &NoiseOrigin) -> PathBuf {
     Path::new("runs").join(leaf)
 }
 
+/// An error while building the loop (before anything runs).
+fn build_error(e: SimError) -> CliError {
+    match e {
+        e @ (SimError::Estimator(_) | SimError::Noise(_)) => CliError::bad_input(e.to_string()),
+        e @ SimError::Settings(_) => CliError::failure(e.to_string()),
+    }
+}
+
 fn sim_error(e: SimError, origin: &NoiseOrigin) -> CliError {
     match (e, origin) {
         (SimError::Noise(n), NoiseOrigin::Replay { file }) => {
@@ -213,7 +223,10 @@ fn write_folder(
     if timing.is_some() {
         staged.write("timing.csv", output::timing_csv(&output.steps))?;
     }
-    staged.write("noise.csv", noise::to_csv_string(&output.noise))?;
+    staged.write(
+        "noise.csv",
+        noise::to_csv_string(&output.noise_channels, &output.noise),
+    )?;
     staged.write("scenario.toml", &loaded.text)?;
     if !args.no_plots {
         let ctx = report_context(loaded, origin, output);

@@ -217,7 +217,7 @@ fn draw_frame<DB: DrawingBackend>(
     let r = plane::robot_radius(ctx, span);
     plane::draw_robot(
         &mut chart,
-        steps[k].truth,
+        [steps[k].truth[0], steps[k].truth[1], steps[k].truth[2]],
         r,
         Some(palette::ROBOT),
         palette::TRUTH,

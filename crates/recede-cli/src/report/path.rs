@@ -513,9 +513,10 @@ impl Figure for PathFigure<'_> {
         let span = xr.end - xr.start;
         let r = robot_radius(self.ctx, span);
         if let Some(last) = self.steps.last() {
-            draw_robot(&mut chart, last.truth, r, None, palette::TRUTH, s)?;
+            let pose = [last.truth[0], last.truth[1], last.truth[2]];
+            draw_robot(&mut chart, pose, r, None, palette::TRUTH, s)?;
         }
-        let start = self.steps[0].truth;
+        let start = &self.steps[0].truth;
         if start[0].is_finite() && start[1].is_finite() {
             chart.draw_series(std::iter::once(Circle::new(
                 (start[0], start[1]),

@@ -19,7 +19,7 @@ struct SolveTimes<'a> {
 }
 
 fn converged(r: &SolveRecord) -> bool {
-    r.status.eq_ignore_ascii_case("converged")
+    r.status.is_converged()
 }
 
 /// Seconds-to-display factor and unit for times whose largest value is `max_s`.

@@ -106,7 +106,10 @@ impl Figure for States<'_> {
             let measured: Vec<(f64, f64)> = if i < 2 {
                 steps
                     .iter()
-                    .map(|s| (s.t, position_from_measurement(s.measurement)[i]))
+                    .map(|s| {
+                        let y = [s.measurement[0], s.measurement[1]];
+                        (s.t, position_from_measurement(y)[i])
+                    })
                     .collect()
             } else {
                 vec![]

@@ -3,7 +3,9 @@
 
 #![allow(dead_code)]
 
+use recede::estimator::Outcome;
 use recede::sim::record::{Percentiles, RunSummary, SolveRecord, StepRecord};
+use recede::solver::SolveStatus;
 use recede_cli::report::{Obstacle, ReportContext};
 
 /// Sample time of the synthetic runs.
@@ -55,31 +57,30 @@ pub fn arc_run(n: usize, estimate_offset: [f64; 2]) -> Vec<StepRecord> {
         out.push(StepRecord {
             step: k,
             t: k as f64 * DT,
-            truth: x,
-            estimate: est,
-            reference: [3.0, 3.0, 0.0],
-            measurement_clean: [r, b],
-            measurement: noisy,
-            control_commanded: u_cmd,
-            control_applied: u_app,
+            truth: x.to_vec(),
+            estimate: est.to_vec(),
+            reference: vec![3.0, 3.0, 0.0],
+            measurement_clean: vec![r, b],
+            measurement: noisy.to_vec(),
+            control_commanded: u_cmd.to_vec(),
+            control_applied: u_app.to_vec(),
             mpc: SolveRecord {
-                status: if k == 37 {
-                    "max_iterations"
+                status: Outcome::Solved(if k == 37 {
+                    SolveStatus::MaxIterations
                 } else {
-                    "converged"
-                }
-                .to_string(),
+                    SolveStatus::Converged
+                }),
                 iterations: 6 + (k % 5),
                 time_s: 40e-6 * (1.0 + 0.5 * wobble(k, 5.0).abs()),
                 fallback: k == 37,
             },
             estimator: started.then(|| SolveRecord {
-                status: "converged".to_string(),
+                status: Outcome::Solved(SolveStatus::Converged),
                 iterations: 4 + (k % 3),
                 time_s: 60e-6 * (1.0 + 0.3 * wobble(k, 6.0).abs()),
                 fallback: false,
             }),
-            predicted,
+            predicted: predicted.iter().map(|p| p.to_vec()).collect(),
         });
         x = step_unicycle(x, u_app, DT);
     }
@@ -120,7 +121,7 @@ pub fn summary(steps: &[StepRecord]) -> RunSummary {
         final_time: steps.last().map_or(0.0, |s| s.t),
         final_estimate_distance: 1.25,
         final_truth_distance: 1.5,
-        rmse: [0.01, 0.02, 0.03],
+        rmse: vec![0.01, 0.02, 0.03],
         mpc_time: Percentiles::of(&mpc),
         estimator_time: Percentiles::of(&mhe),
         mpc_iterations: Percentiles::of(

@@ -22,17 +22,19 @@
 //! The four presets ([`builtin_names`]) are TOML files compiled into the library;
 //! [`builtin_toml`] returns the commented text, the template to copy and edit.
 
+pub mod build;
 mod error;
 mod presets;
 mod validate;
 
+pub use build::{build, build_planner, run, Plan, Planner};
 pub use error::ScenarioError;
 pub use presets::{builtin_names, builtin_toml, DEFAULT_SCENARIO};
 pub use validate::{MAX_HORIZON, MAX_STEPS};
 
 use crate::model::Integrator;
+use crate::noise::{NoiseError, NoiseSource};
 use crate::ocp::{Bounds, CircleObstacle};
-use crate::sim::noise::{NoiseError, NoiseSource};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -407,7 +409,7 @@ impl Scenario {
 
     /// Seeded Gaussian noise with this scenario's standard deviations.
     pub fn noise_source(&self, seed: u64) -> Result<NoiseSource, NoiseError> {
-        NoiseSource::gaussian(self.noise.actuator_std, self.noise.sensor_std, seed)
+        NoiseSource::gaussian(&self.noise.actuator_std, &self.noise.sensor_std, seed)
     }
 }
 

@@ -1,253 +1,268 @@
-//! The closed loop: MPC from the estimate, noisy actuators move the ground truth, the noisy
-//! sensor measures it, the estimator turns measurements and commanded controls into the
-//! next estimate. Records flow out; nothing here writes files.
+//! The generic closed loop: MPC from the estimate, noisy actuators move the ground truth,
+//! the noisy sensors measure it, the estimator turns measurements and commanded controls
+//! into the next estimate. Records flow out; nothing here writes files.
 
-use super::estimator::{measure, state_distance, EstimatorStep, MheEstimator, StateEstimator};
-use super::noise::{NoiseError, NoiseSource, StepNoise};
-use super::record::{Percentiles, RunSummary, SolveRecord, StepRecord};
-use crate::model::{wrap_angle, Discretized, Unicycle};
+use super::record::{
+    state_distance, Percentiles, RecordNames, RunRecord, RunSummary, SolveRecord, StepRecord,
+};
+use super::{SimError, Simulation};
+use crate::estimator::{Estimator, EstimatorStep, Outcome};
+use crate::model::{Discretized, Dynamics, Measurement};
 use crate::mpc::Mpc;
-use crate::ocp::TrackingOcp;
-use crate::scenario::{EstimatorKind, Scenario, Startup};
-use crate::solver::{SettingsError, SolverSettings};
+use crate::noise::{NoiseChannels, NoiseError, NoiseSource};
 
-/// Why a run could not be carried out (bad input found while running).
-#[derive(Debug, thiserror::Error)]
-pub enum SimError {
-    /// The noise source failed (e.g. a replay file shorter than the run).
-    #[error("noise: {0}")]
-    Noise(#[from] NoiseError),
-    /// Invalid solver settings.
-    #[error("{0}")]
-    Settings(#[from] SettingsError),
-    /// The scenario asks for an estimator this build cannot construct.
-    #[error("estimator.kind: {0}")]
-    Estimator(String),
+/// The state and control reference `(x_ref, u_ref)` at an absolute time (s).
+pub type Reference<const NX: usize, const NU: usize> =
+    Box<dyn Fn(f64) -> ([f64; NX], [f64; NU]) + Send>;
+
+/// The numbers of a closed-loop run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopConfig<const NX: usize> {
+    /// Sample time, s.
+    pub dt: f64,
+    /// Initial ground truth and estimate.
+    pub start: [f64; NX],
+    /// The goal: the run stops once the estimate is within `goal_tolerance` of it.
+    pub goal: [f64; NX],
+    /// See `goal`; the distance is [`state_distance`].
+    pub goal_tolerance: f64,
+    /// The most steps the run takes.
+    pub max_steps: usize,
+    /// Steps `k` with `k + 1 < known_steps` give the estimator the ground truth and
+    /// noise-free measurements (the seed's start-up, `known_steps` = the MHE window); 0
+    /// for none.
+    pub known_steps: usize,
 }
 
-/// Solver settings for the two problems of the loop.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct LoopSettings {
-    /// The MPC's solver.
-    pub mpc: SolverSettings,
-    /// The MHE's solver.
-    pub estimator: SolverSettings,
+/// Everything a closed-loop run is made of, for a model with `NX` states and `NU` controls
+/// and a sensor `H`: built by `scenario::build`, or by hand for a model of one's own.
+pub struct ClosedLoop<M, H, const NX: usize, const NU: usize> {
+    /// The simulated robot (the ground truth's dynamics).
+    pub plant: Discretized<M>,
+    /// The simulated sensors ([`Measurement::simulate_into`]).
+    pub sensor: H,
+    /// The controller.
+    pub controller: Mpc<M, NX, NU>,
+    /// The estimator.
+    pub estimator: Box<dyn Estimator<NX, NU> + Send>,
+    /// What the controller tracks.
+    pub reference: Reference<NX, NU>,
+    /// Sample time, start, goal, limits.
+    pub config: LoopConfig<NX>,
 }
 
-/// A finished run.
-#[derive(Debug, Clone)]
-pub struct RunOutput {
-    /// One record per control step.
-    pub steps: Vec<StepRecord>,
-    /// The outcome.
-    pub summary: RunSummary,
-    /// The noise drawn at every step (replayable with `NoiseSource::Replay`).
-    pub noise: Vec<StepNoise>,
-    /// Ground truth at the end of the run.
-    pub final_truth: [f64; 3],
-    /// Estimate at the end of the run.
-    pub final_estimate: [f64; 3],
-}
-
-/// Builds the scenario's MPC.
-pub fn build_mpc(
-    scenario: &Scenario,
-    settings: SolverSettings,
-) -> Result<Mpc<Unicycle, 3, 2>, SettingsError> {
-    let model = Discretized::new(Unicycle, scenario.dt, scenario.integrator);
-    let m = &scenario.mpc;
-    let mut ocp = TrackingOcp::new(
-        model,
-        m.horizon,
-        scenario.goal,
-        scenario.goal_control,
-        m.state_weight,
-        m.control_weight,
-    );
-    ocp.terminal_weight = m.terminal_weight;
-    ocp.state_bounds = m.state_bounds();
-    ocp.control_bounds = m.control_bounds();
-    ocp.obstacles = scenario.obstacle_constraints();
-    Mpc::new(ocp, settings)
-}
-
-/// Sets the MPC's reference for the plan made at time `t`.
-pub fn set_reference(mpc: &mut Mpc<Unicycle, 3, 2>, scenario: &Scenario, t: f64) {
-    let dt = scenario.dt;
-    let ocp = mpc.problem_mut();
-    for (k, r) in ocp.state_ref.iter_mut().enumerate() {
-        *r = scenario.reference_at(t + k as f64 * dt).0;
-    }
-    for (k, r) in ocp.control_ref.iter_mut().enumerate() {
-        *r = scenario.reference_at(t + k as f64 * dt).1;
-    }
-}
-
-/// Builds the scenario's estimator.
-pub fn build_estimator(
-    scenario: &Scenario,
-    settings: SolverSettings,
-) -> Result<Box<dyn StateEstimator + Send>, SimError> {
-    match scenario.estimator.kind {
-        EstimatorKind::Mhe => Ok(Box::new(MheEstimator::new(scenario, settings)?)),
-        EstimatorKind::Ekf => Ok(Box::new(
-            super::ekf_estimator::EkfEstimator::new(scenario)
-                .map_err(|e| SimError::Estimator(e.to_string()))?,
-        )),
-    }
-}
-
-/// Runs `scenario` in closed loop with `noise`, until the estimate is within the goal
-/// tolerance or the time limit.
-pub fn run(
-    scenario: &Scenario,
-    noise: &mut NoiseSource,
-    settings: &LoopSettings,
-) -> Result<RunOutput, SimError> {
-    let mut mpc = build_mpc(scenario, settings.mpc.clone())?;
-    let mut estimator = build_estimator(scenario, settings.estimator.clone())?;
-    let plant = Discretized::new(Unicycle, scenario.dt, scenario.integrator);
-    let window = scenario.estimator.horizon;
-    let seed_startup = scenario.estimator.startup == Startup::Seed;
-    let limit = scenario.steps_limit();
-
-    let mut truth = scenario.start;
-    let mut estimate = scenario.start;
-    let mut y_clean = measure(&truth);
-    let mut y_used = y_clean;
-    estimator.start(estimate, y_used);
-    let mut estimator_record: Option<SolveRecord> = None;
-    let mut steps = Vec::with_capacity(limit.min(100_000));
-    let mut noises = Vec::with_capacity(limit.min(100_000));
-
-    let mut step = 0;
-    while step < limit && state_distance(&estimate, &scenario.goal) > scenario.goal_tolerance {
-        let t = step as f64 * scenario.dt;
-        set_reference(&mut mpc, scenario, t);
-        let plan = mpc.step(estimate);
-        let predicted = mpc.predicted_states();
-        let n = noise.sample(step)?;
-        noises.push(n);
-        let applied = [plan.control[0] + n.dv, plan.control[1] + n.domega];
-        steps.push(StepRecord {
-            step,
-            t,
-            truth,
-            estimate,
-            reference: scenario.reference_at(t).0,
-            measurement_clean: y_clean,
-            measurement: y_used,
-            control_commanded: plan.control,
-            control_applied: applied,
-            mpc: SolveRecord {
-                status: plan.info.status.to_string(),
-                iterations: plan.info.iterations,
-                time_s: plan.info.solve_time.as_secs_f64(),
-                fallback: plan.fallback,
-            },
-            estimator: estimator_record.take(),
-            predicted,
-        });
-
-        // The plant: the ground truth moves with the applied control.
-        truth = plant.step(&truth, &applied);
-        y_clean = measure(&truth);
-        if seed_startup && step + 1 < window {
-            y_used = y_clean;
-            estimator.observe_known(plan.control, y_used, truth);
-            estimate = truth;
-        } else {
-            y_used = [y_clean[0] + n.dr, y_clean[1] + n.dalpha];
-            let EstimatorStep {
-                estimate: e,
-                status,
-                iterations,
-                time_s,
-                fallback,
-            } = estimator.update(plan.control, y_used);
-            estimate = e;
-            estimator_record = Some(SolveRecord {
-                status: status.to_string(),
-                iterations,
-                time_s,
-                fallback,
-            });
+impl<M, H, const NX: usize, const NU: usize> ClosedLoop<M, H, NX, NU>
+where
+    M: Dynamics<NX, NU> + Clone + Send,
+    H: Measurement<NX> + Send,
+{
+    /// The names of the record's vectors.
+    pub fn names(&self) -> RecordNames {
+        let model = &self.plant.model;
+        RecordNames {
+            states: model.state_names(),
+            angle_states: model.angle_states().to_vec(),
+            controls: model.control_names(),
+            outputs: self.sensor.output_names(),
+            estimator: self.estimator.name().to_string(),
         }
-        step += 1;
     }
 
-    let summary = summarize(
-        scenario,
-        &steps,
-        &truth,
-        &estimate,
-        estimator_record.as_ref(),
-    );
-    Ok(RunOutput {
-        steps,
-        summary,
-        noise: noises,
-        final_truth: truth,
-        final_estimate: estimate,
-    })
+    /// The names of the noise channels: `d<control>`, then the sensors' noise names.
+    pub fn noise_channels(&self) -> NoiseChannels {
+        NoiseChannels::new(&self.plant.model.control_names(), self.sensor.noise_names())
+    }
+
+    fn set_reference(&mut self, t: f64) {
+        let dt = self.config.dt;
+        let ocp = self.controller.problem_mut();
+        for (k, r) in ocp.state_ref.iter_mut().enumerate() {
+            *r = (self.reference)(t + k as f64 * dt).0;
+        }
+        for (k, r) in ocp.control_ref.iter_mut().enumerate() {
+            *r = (self.reference)(t + k as f64 * dt).1;
+        }
+    }
+
+    /// Runs the loop with `noise` until the estimate is within the goal tolerance or the
+    /// step limit.
+    pub fn run_with(&mut self, noise: &mut NoiseSource) -> Result<RunRecord, SimError> {
+        let names = self.names();
+        let channels = self.noise_channels();
+        let ny = self.sensor.outputs();
+        let cfg = self.config.clone();
+        let angles = self.plant.model.angle_states();
+        let limit = cfg.max_steps;
+
+        let mut truth = cfg.start;
+        let mut estimate = cfg.start;
+        let mut y_clean = vec![0.0; ny];
+        self.sensor.simulate_into(&truth, &mut y_clean);
+        let mut y_used = y_clean.clone();
+        self.estimator.start(estimate, &y_used);
+        let mut estimator_record: Option<SolveRecord> = None;
+        let mut steps = Vec::with_capacity(limit.min(100_000));
+        let mut noises = Vec::with_capacity(limit.min(100_000));
+
+        let mut step = 0;
+        while step < limit && state_distance(&estimate, &cfg.goal, &angles) > cfg.goal_tolerance {
+            let t = step as f64 * cfg.dt;
+            self.set_reference(t);
+            let plan = self.controller.step(estimate);
+            let predicted = self
+                .controller
+                .predicted_states()
+                .iter()
+                .map(|x| x.to_vec())
+                .collect();
+            let n = noise.sample(step)?;
+            if n.actuator.len() != NU || n.sensor.len() != ny {
+                return Err(SimError::Noise(NoiseError::Channels {
+                    step,
+                    expected: NU + ny,
+                    got: n.actuator.len() + n.sensor.len(),
+                }));
+            }
+            let applied: [f64; NU] = std::array::from_fn(|i| plan.control[i] + n.actuator[i]);
+            steps.push(StepRecord {
+                step,
+                t,
+                truth: truth.to_vec(),
+                estimate: estimate.to_vec(),
+                reference: (self.reference)(t).0.to_vec(),
+                measurement_clean: y_clean.clone(),
+                measurement: y_used.clone(),
+                control_commanded: plan.control.to_vec(),
+                control_applied: applied.to_vec(),
+                mpc: SolveRecord {
+                    status: Outcome::Solved(plan.info.status),
+                    iterations: plan.info.iterations,
+                    time_s: plan.info.solve_time.as_secs_f64(),
+                    fallback: plan.fallback,
+                },
+                estimator: estimator_record.take(),
+                predicted,
+            });
+            noises.push(n);
+
+            // The plant: the ground truth moves with the applied control.
+            truth = self.plant.step(&truth, &applied);
+            self.sensor.simulate_into(&truth, &mut y_clean);
+            if step + 1 < cfg.known_steps {
+                y_used.copy_from_slice(&y_clean);
+                self.estimator.observe_known(plan.control, &y_used, truth);
+                estimate = truth;
+            } else {
+                let sensor_noise = &noises[step].sensor;
+                for i in 0..ny {
+                    y_used[i] = y_clean[i] + sensor_noise[i];
+                }
+                let EstimatorStep {
+                    estimate: e,
+                    outcome,
+                    iterations,
+                    time_s,
+                    fallback,
+                } = self.estimator.update(plan.control, &y_used);
+                estimate = e;
+                estimator_record = Some(SolveRecord {
+                    status: outcome,
+                    iterations,
+                    time_s,
+                    fallback,
+                });
+            }
+            step += 1;
+        }
+
+        let summary = summarize(
+            &cfg,
+            &angles,
+            &steps,
+            &truth,
+            &estimate,
+            estimator_record.as_ref(),
+        );
+        Ok(RunRecord {
+            names,
+            steps,
+            summary,
+            noise_channels: channels,
+            noise: noises,
+            final_truth: truth.to_vec(),
+            final_estimate: estimate.to_vec(),
+        })
+    }
 }
 
-fn summarize(
-    scenario: &Scenario,
+impl<M, H, const NX: usize, const NU: usize> Simulation for ClosedLoop<M, H, NX, NU>
+where
+    M: Dynamics<NX, NU> + Clone + Send,
+    H: Measurement<NX> + Send,
+{
+    fn names(&self) -> RecordNames {
+        ClosedLoop::names(self)
+    }
+
+    fn noise_channels(&self) -> NoiseChannels {
+        ClosedLoop::noise_channels(self)
+    }
+
+    fn run(mut self: Box<Self>, noise: &mut NoiseSource) -> Result<RunRecord, SimError> {
+        self.run_with(noise)
+    }
+}
+
+fn summarize<const NX: usize>(
+    cfg: &LoopConfig<NX>,
+    angles: &[bool; NX],
     steps: &[StepRecord],
-    final_truth: &[f64; 3],
-    final_estimate: &[f64; 3],
+    final_truth: &[f64; NX],
+    final_estimate: &[f64; NX],
     final_estimator: Option<&SolveRecord>,
 ) -> RunSummary {
-    let mut sq = [0.0; 3];
+    let mut sq = [0.0; NX];
     let mut count = 0usize;
     let mut estimator_times = Vec::new();
     let mut estimator_iters = Vec::new();
     let mut estimator_fallbacks = 0;
-    for s in steps {
-        if let Some(e) = &s.estimator {
-            let d = [
-                s.estimate[0] - s.truth[0],
-                s.estimate[1] - s.truth[1],
-                wrap_angle(s.estimate[2] - s.truth[2]),
-            ];
-            for i in 0..3 {
-                sq[i] += d[i] * d[i];
-            }
-            count += 1;
-            estimator_times.push(e.time_s);
-            estimator_iters.push(e.iterations as f64);
-            estimator_fallbacks += usize::from(e.fallback);
-        }
-    }
-    if let Some(e) = final_estimator {
-        let d = [
-            final_estimate[0] - final_truth[0],
-            final_estimate[1] - final_truth[1],
-            wrap_angle(final_estimate[2] - final_truth[2]),
-        ];
-        for i in 0..3 {
-            sq[i] += d[i] * d[i];
+    let mut add = |estimate: &[f64], truth: &[f64], e: &SolveRecord| {
+        for i in 0..NX {
+            let d = estimate[i] - truth[i];
+            let d = if angles[i] {
+                crate::model::wrap_angle(d)
+            } else {
+                d
+            };
+            sq[i] += d * d;
         }
         count += 1;
         estimator_times.push(e.time_s);
         estimator_iters.push(e.iterations as f64);
         estimator_fallbacks += usize::from(e.fallback);
+    };
+    for s in steps {
+        if let Some(e) = &s.estimator {
+            add(&s.estimate, &s.truth, e);
+        }
+    }
+    if let Some(e) = final_estimator {
+        add(final_estimate, final_truth, e);
     }
     let rmse = if count > 0 {
-        sq.map(|v| (v / count as f64).sqrt())
+        sq.iter().map(|v| (v / count as f64).sqrt()).collect()
     } else {
-        [0.0; 3]
+        vec![0.0; NX]
     };
     let mpc_times: Vec<f64> = steps.iter().map(|s| s.mpc.time_s).collect();
     let mpc_iters: Vec<f64> = steps.iter().map(|s| s.mpc.iterations as f64).collect();
-    let final_estimate_distance = state_distance(final_estimate, &scenario.goal);
+    let final_estimate_distance = state_distance(final_estimate, &cfg.goal, angles);
     RunSummary {
         steps: steps.len(),
-        reached_goal: final_estimate_distance <= scenario.goal_tolerance,
-        final_time: steps.len() as f64 * scenario.dt,
+        reached_goal: final_estimate_distance <= cfg.goal_tolerance,
+        final_time: steps.len() as f64 * cfg.dt,
         final_estimate_distance,
-        final_truth_distance: state_distance(final_truth, &scenario.goal),
+        final_truth_distance: state_distance(final_truth, &cfg.goal, angles),
         rmse,
         mpc_time: Percentiles::of(&mpc_times),
         estimator_time: Percentiles::of(&estimator_times),

@@ -1,0 +1,131 @@
+//! The MHE ([`crate::mhe::Mhe`]) as the closed loop's [`Estimator`].
+
+use super::{Estimator, EstimatorStep, Outcome};
+use crate::mhe::Mhe;
+use crate::model::{Dynamics, Measurement, PlanarPose};
+use std::collections::VecDeque;
+
+/// A moving-horizon estimator in the closed loop.
+///
+/// Its first solve starts from a guess made of the window's measurements: where the sensors
+/// place the robot ([`Measurement::position_hint`]) the planar position (at the model's
+/// [`PlanarPose`]) comes from them, the other states from the estimates at those times.
+/// Later solves are warm-started from the previous one.
+#[derive(Debug, Clone)]
+pub struct MheEstimator<M, H, const NX: usize, const NU: usize> {
+    mhe: Mhe<M, H, NX, NU>,
+    /// The estimate at the time of each measurement in the window (for the first guess).
+    estimates: VecDeque<[f64; NX]>,
+    window: usize,
+    pose: Option<PlanarPose>,
+    solved_once: bool,
+}
+
+impl<M, H, const NX: usize, const NU: usize> MheEstimator<M, H, NX, NU>
+where
+    M: Dynamics<NX, NU>,
+    H: Measurement<NX>,
+{
+    /// The estimator over `mhe`, whose window holds `window` controls.
+    pub fn new(mhe: Mhe<M, H, NX, NU>, window: usize) -> Self {
+        let pose = mhe.model().model.planar_pose();
+        Self {
+            mhe,
+            estimates: VecDeque::with_capacity(window + 2),
+            window,
+            pose,
+            solved_once: false,
+        }
+    }
+
+    /// The underlying MHE.
+    pub fn mhe(&self) -> &Mhe<M, H, NX, NU> {
+        &self.mhe
+    }
+
+    fn remember(&mut self, x: [f64; NX]) {
+        self.estimates.push_back(x);
+        while self.estimates.len() > self.window + 1 {
+            self.estimates.pop_front();
+        }
+    }
+
+    /// The first guess, one state per measurement of the problem's current window.
+    ///
+    /// The problem's window is the one of its last solve: before the first solve it is
+    /// empty, so the guess is empty and the solver starts from its own initial point (as
+    /// the seed always did).
+    fn first_guess(&self) -> Vec<[f64; NX]> {
+        let problem = self.mhe.problem();
+        (0..problem.measurement_count())
+            .map(|k| {
+                let mut x = self.estimates[k.min(self.estimates.len() - 1)];
+                if let Some(pose) = self.pose {
+                    let hint = problem
+                        .sensor()
+                        .position_hint(problem.measurement(k), problem.mask(k));
+                    if let Some([px, py]) = hint {
+                        x[pose.x] = px;
+                        x[pose.y] = py;
+                    }
+                }
+                x
+            })
+            .collect()
+    }
+}
+
+impl<M, H, const NX: usize, const NU: usize> Estimator<NX, NU> for MheEstimator<M, H, NX, NU>
+where
+    M: Dynamics<NX, NU>,
+    H: Measurement<NX>,
+{
+    fn name(&self) -> &'static str {
+        "mhe"
+    }
+
+    fn start(&mut self, x0: [f64; NX], y0: &[f64]) {
+        // The loop passes measurements of the sensor's size.
+        let _ = self.mhe.push_first(y0);
+        self.mhe.set_estimate(x0);
+        self.estimates.clear();
+        self.remember(x0);
+    }
+
+    fn observe_known(&mut self, u_cmd: [f64; NU], y: &[f64], x_true: [f64; NX]) {
+        let _ = self.mhe.push(u_cmd, y);
+        self.mhe.set_estimate(x_true);
+        self.remember(x_true);
+    }
+
+    fn update(&mut self, u_cmd: [f64; NU], y: &[f64]) -> EstimatorStep<NX> {
+        let _ = self.mhe.push(u_cmd, y);
+        let previous = self.mhe.estimate();
+        // The estimate at the newest measurement's time is not known yet: the previous one
+        // stands in for it in the first guess.
+        self.remember(previous);
+        let guess = if self.solved_once {
+            None
+        } else {
+            Some(self.first_guess())
+        };
+        let out = self.mhe.solve(guess.as_deref());
+        if !out.fallback {
+            self.solved_once = true;
+        }
+        if let Some(last) = self.estimates.back_mut() {
+            *last = out.estimate;
+        }
+        EstimatorStep {
+            estimate: out.estimate,
+            outcome: Outcome::Solved(out.info.status),
+            iterations: out.info.iterations,
+            time_s: out.info.solve_time.as_secs_f64(),
+            fallback: out.fallback,
+        }
+    }
+
+    fn estimate(&self) -> [f64; NX] {
+        self.mhe.estimate()
+    }
+}

@@ -1,0 +1,231 @@
+//! Building: a validated [`Scenario`] becomes a model, its sensors, the plant, the MPC and
+//! the estimator, assembled into a [`ClosedLoop`] and handed out as a [`Simulation`].
+//!
+//! The model kind is dispatched on once, here, to a loop monomorphised for its dimensions;
+//! adding a model is its file plus one line in [`build`] and [`build_planner`].
+
+use super::{EstimatorKind, Scenario, Startup};
+use crate::ekf::Ekf;
+use crate::estimator::{EkfEstimator, Estimator, MheEstimator};
+use crate::mhe::Mhe;
+use crate::model::{Discretized, Dynamics, SensorSuite, Unicycle};
+use crate::mpc::Mpc;
+use crate::noise::NoiseSource;
+use crate::ocp::{Bounds, TrackingOcp};
+use crate::sim::{ClosedLoop, LoopConfig, LoopSettings, RunRecord, SimError, Simulation};
+use crate::solver::{SettingsError, SolveInfo, SolverSettings};
+
+/// The closed loop of `scenario` (which must be valid: [`Scenario::validate`]).
+pub fn build(
+    scenario: &Scenario,
+    settings: &LoopSettings,
+) -> Result<Box<dyn Simulation>, SimError> {
+    Ok(Box::new(closed_loop::<Unicycle, 3, 2>(
+        Unicycle, scenario, settings,
+    )?))
+}
+
+/// Builds and runs the closed loop of `scenario` with `noise`.
+pub fn run(
+    scenario: &Scenario,
+    noise: &mut NoiseSource,
+    settings: &LoopSettings,
+) -> Result<RunRecord, SimError> {
+    build(scenario, settings)?.run(noise)
+}
+
+/// The sensors of `scenario`.
+pub fn sensors(_scenario: &Scenario) -> SensorSuite {
+    SensorSuite::seed()
+}
+
+/// The first `N` entries of `v` as an array (validation has checked the length).
+fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
+    std::array::from_fn(|i| v.get(i).copied().unwrap_or(0.0))
+}
+
+fn bounds<const N: usize>(lower: &[f64], upper: &[f64]) -> Bounds<N> {
+    Bounds::new(arr(lower), arr(upper))
+}
+
+/// The reference of `scenario` as a function of time.
+fn reference<const NX: usize, const NU: usize>(
+    scenario: &Scenario,
+) -> impl Fn(f64) -> ([f64; NX], [f64; NU]) + Send + 'static {
+    let s = scenario.clone();
+    move |t| {
+        let (x, u) = s.reference_at(t);
+        (arr(&x), arr(&u))
+    }
+}
+
+/// The scenario's MPC for `model`, with its reference at time 0.
+pub fn mpc<M, const NX: usize, const NU: usize>(
+    model: M,
+    s: &Scenario,
+    settings: SolverSettings,
+) -> Result<Mpc<M, NX, NU>, SettingsError>
+where
+    M: Dynamics<NX, NU>,
+{
+    let model = Discretized::new(model, s.dt, s.integrator);
+    let m = &s.mpc;
+    let mut ocp = TrackingOcp::new(
+        model,
+        m.horizon,
+        arr(&s.goal),
+        arr(&s.goal_control),
+        arr(&m.state_weight),
+        arr(&m.control_weight),
+    );
+    ocp.terminal_weight = arr(&m.terminal_weight);
+    ocp.state_bounds = bounds(&m.state_lower, &m.state_upper);
+    ocp.control_bounds = bounds(&m.control_lower, &m.control_upper);
+    ocp.obstacles = s.obstacle_constraints();
+    let r = reference::<NX, NU>(s);
+    for (k, x) in ocp.state_ref.iter_mut().enumerate() {
+        *x = r(k as f64 * s.dt).0;
+    }
+    for (k, u) in ocp.control_ref.iter_mut().enumerate() {
+        *u = r(k as f64 * s.dt).1;
+    }
+    Mpc::new(ocp, settings)
+}
+
+/// The scenario's MHE for `model` and `sensors` (whatever `estimator.kind` says).
+pub fn mhe<M, const NX: usize, const NU: usize>(
+    model: M,
+    sensors: SensorSuite,
+    s: &Scenario,
+    settings: SolverSettings,
+) -> Result<MheEstimator<M, SensorSuite, NX, NU>, SimError>
+where
+    M: Dynamics<NX, NU>,
+{
+    let model = Discretized::new(model, s.dt, s.integrator);
+    let e = &s.estimator;
+    let start: [f64; NX] = arr(&s.start);
+    let mut ocp = crate::ocp::EstimationOcp::new(
+        model,
+        sensors,
+        &s.measurement_weight(),
+        arr(&s.control_noise_weight()),
+    )
+    .map_err(|err| SimError::Estimator(err.to_string()))?;
+    ocp.state_bounds = bounds(&e.state_lower, &e.state_upper);
+    ocp.control_bounds = bounds(&e.control_lower, &e.control_upper);
+    let mut mhe = Mhe::new(ocp, e.horizon, start, settings)?;
+    if e.startup == Startup::Growing {
+        mhe.set_prior(start, arr(&s.prior_weight()));
+    }
+    Ok(MheEstimator::new(mhe, e.horizon))
+}
+
+/// The scenario's estimator for `model` and `sensors`.
+pub fn estimator<M, const NX: usize, const NU: usize>(
+    model: M,
+    sensors: SensorSuite,
+    s: &Scenario,
+    settings: SolverSettings,
+) -> Result<Box<dyn Estimator<NX, NU> + Send>, SimError>
+where
+    M: Dynamics<NX, NU> + Send + 'static,
+{
+    let e = &s.estimator;
+    match e.kind {
+        EstimatorKind::Mhe => Ok(Box::new(mhe(model, sensors, s, settings)?)),
+        EstimatorKind::Ekf => {
+            let model = Discretized::new(model, s.dt, s.integrator);
+            let start: [f64; NX] = arr(&s.start);
+            let prior_variance: [f64; NX] = arr::<NX>(&e.prior_std).map(|v| v * v);
+            let ekf = Ekf::new(
+                model,
+                sensors,
+                start,
+                prior_variance,
+                arr(&s.noise.actuator_std),
+                &s.noise.sensor_std,
+            )
+            .map_err(|err| SimError::Estimator(err.to_string()))?;
+            Ok(Box::new(EkfEstimator::new(
+                ekf,
+                prior_variance,
+                e.startup == Startup::Growing,
+            )))
+        }
+    }
+}
+
+fn closed_loop<M, const NX: usize, const NU: usize>(
+    model: M,
+    s: &Scenario,
+    settings: &LoopSettings,
+) -> Result<ClosedLoop<M, SensorSuite, NX, NU>, SimError>
+where
+    M: Dynamics<NX, NU> + Clone + Send + 'static,
+{
+    let sensors = sensors(s);
+    Ok(ClosedLoop {
+        plant: Discretized::new(model.clone(), s.dt, s.integrator),
+        controller: mpc(model.clone(), s, settings.mpc.clone())?,
+        estimator: estimator(model, sensors.clone(), s, settings.estimator.clone())?,
+        sensor: sensors,
+        reference: Box::new(reference::<NX, NU>(s)),
+        config: LoopConfig {
+            dt: s.dt,
+            start: arr(&s.start),
+            goal: arr(&s.goal),
+            goal_tolerance: s.goal_tolerance,
+            max_steps: s.steps_limit(),
+            known_steps: if s.estimator.startup == Startup::Seed {
+                s.estimator.horizon
+            } else {
+                0
+            },
+        },
+    })
+}
+
+/// One MPC plan, sized at run time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The control to apply now.
+    pub control: Vec<f64>,
+    /// The solve.
+    pub info: SolveInfo,
+    /// Whether `control` is a fallback instead of this solve's result.
+    pub fallback: bool,
+    /// The `N + 1` planned states.
+    pub states: Vec<Vec<f64>>,
+    /// The `N` planned controls.
+    pub controls: Vec<Vec<f64>>,
+}
+
+/// A scenario's MPC behind a run-time-sized interface (what `recede plan` solves).
+pub trait Planner: Send {
+    /// Plans from the state `x` (one entry per model state), with the reference at time 0.
+    fn plan(&mut self, x: &[f64]) -> Plan;
+}
+
+impl<M: Dynamics<NX, NU> + Send, const NX: usize, const NU: usize> Planner for Mpc<M, NX, NU> {
+    fn plan(&mut self, x: &[f64]) -> Plan {
+        let step = self.step(arr(x));
+        Plan {
+            control: step.control.to_vec(),
+            info: step.info,
+            fallback: step.fallback,
+            states: self.predicted_states().iter().map(|v| v.to_vec()).collect(),
+            controls: self.planned_controls().iter().map(|v| v.to_vec()).collect(),
+        }
+    }
+}
+
+/// The MPC of `scenario`, for one plan.
+pub fn build_planner(
+    scenario: &Scenario,
+    settings: SolverSettings,
+) -> Result<Box<dyn Planner>, SettingsError> {
+    Ok(Box::new(mpc::<Unicycle, 3, 2>(
+        Unicycle, scenario, settings,
+    )?))
+}
