@@ -15,8 +15,8 @@ use recede::model::equations::{
     EquationModelSpec, EquationOutputSpec, EquationOutputs, Equations, PoseSpec,
 };
 use recede::model::{
-    Discretized, Dynamics, Integrator, Measurement, PlanarPose, RangeBearing, RhsDerivatives,
-    Scalar, Unicycle,
+    measure, Discretized, Dynamics, Integrator, Measurement, PlanarPose, RangeBearing,
+    RhsDerivatives, Scalar, Unicycle,
 };
 use recede::mpc::Mpc;
 use recede::ocp::{Bounds, TrackingOcp};
@@ -218,7 +218,7 @@ fn range_bearing_as_equations_matches_the_builtin_sensor() {
         names: names(&["range", "bearing"]),
         angles: vec![false, true],
     };
-    let eq = EquationMeasurement::<3, 2>::new(&spec).unwrap();
+    let eq = EquationMeasurement::<3>::new(&spec).unwrap();
     let rb = RangeBearing::default();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let dist = Uniform::new(-4.0, 4.0).unwrap();
@@ -226,7 +226,7 @@ fn range_bearing_as_equations_matches_the_builtin_sensor() {
         let x: [f64; 3] = std::array::from_fn(|_| dist.sample(&mut rng));
         let xd: [Dual2SVec64<3>; 3] =
             std::array::from_fn(|i| Dual2SVec64::from_re(x[i]).derivative(i));
-        let (he, hr) = (eq.measure(&xd), rb.measure(&xd));
+        let (he, hr) = (measure(&eq, &xd), measure(&rb, &xd));
         for j in 0..2 {
             assert!((he[j].re - hr[j].re).abs() < 1e-12);
             let g =
@@ -238,7 +238,10 @@ fn range_bearing_as_equations_matches_the_builtin_sensor() {
             assert!((h(&he[j]) - h(&hr[j])).amax() < 1e-12);
         }
     }
-    assert_eq!(eq.angle_outputs(), rb.angle_outputs());
+    let (mut ae, mut ar) = ([false; 2], [false; 2]);
+    eq.angle_outputs(&mut ae);
+    Measurement::<3>::angle_outputs(&rb, &mut ar);
+    assert_eq!(ae, ar);
     assert_eq!(eq.output_names(), ["range", "bearing"]);
     // The run-time form: the same numbers through a slice.
     let outputs = EquationOutputs::new(&spec).unwrap();
@@ -564,10 +567,7 @@ fn output_errors() {
     let outputs = EquationOutputs::new(&ok).unwrap();
     assert_eq!(outputs.output_names(), ["y0", "y1"]);
     assert!(matches!(
-        EquationMeasurement::<2, 3>::new(&ok).unwrap_err(),
-        EquationError::DimensionMismatch {
-            what: "outputs",
-            ..
-        }
+        EquationMeasurement::<3>::new(&ok).unwrap_err(),
+        EquationError::DimensionMismatch { what: "states", .. }
     ));
 }

@@ -9,8 +9,8 @@ use std::fmt;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+use recede::noise::{self, NoiseChannels, NoiseSource};
 use recede::scenario::{self, Scenario, ScenarioError};
-use recede::sim::noise::{self, NoiseSource};
 
 use super::error::CliError;
 
@@ -148,7 +148,11 @@ pub fn size(bytes: u64) -> String {
 
 /// Reads the noise file `path` for a replay of `scenario` (`--noise`): capped at
 /// [`max_noise_bytes`], UTF-8, ending with a line end, and parsed by the library.
-pub fn replay_noise(path: &Path, scenario: &Scenario) -> Result<NoiseSource, CliError> {
+pub fn replay_noise(
+    path: &Path,
+    scenario: &Scenario,
+    channels: &NoiseChannels,
+) -> Result<NoiseSource, CliError> {
     let shown = path.display();
     let text = read_capped(path, max_noise_bytes(scenario), "noise file")
         .map_err(|e| CliError::bad_input(format!("--noise: {e}")))?;
@@ -159,7 +163,7 @@ pub fn replay_noise(path: &Path, scenario: &Scenario) -> Result<NoiseSource, Cli
              (recede ends every row with one); use the complete file"
         )));
     }
-    let rows = noise::parse_csv(&text)
+    let rows = noise::parse_csv(&text, channels)
         .map_err(|e| CliError::bad_input(format!("--noise: {shown}: {e}")))?;
     Ok(NoiseSource::Replay(rows))
 }

@@ -1,6 +1,6 @@
 //! Monte Carlo: one scenario run over many seeds in parallel, with statistics.
 //!
-//! [`run`] runs the closed loop ([`recede::sim::run`], default solver settings) once per seed
+//! [`run`] runs the closed loop ([`recede::scenario::run`], default solver settings) once per seed
 //! of a range on a rayon thread pool of `jobs` threads; each seed's noise is
 //! [`Scenario::noise_source`]`(seed)`. A run that fails (an error, or even a panic) becomes a
 //! row with its error text; the others go on. Rows are kept in seed order and every

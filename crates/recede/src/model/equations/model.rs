@@ -478,44 +478,45 @@ impl EquationOutputs {
     }
 }
 
-/// [`EquationOutputs`] with compile-time dimensions, implementing [`Measurement`].
+/// [`EquationOutputs`] over a compile-time number of states, implementing [`Measurement`]
+/// (the number of outputs stays a run-time length, as for every sensor).
 #[derive(Debug, Clone, PartialEq)]
-pub struct EquationMeasurement<const NX: usize, const NY: usize> {
+pub struct EquationMeasurement<const NX: usize> {
     outputs: EquationOutputs,
-    angles: [bool; NY],
 }
 
-impl<const NX: usize, const NY: usize> EquationMeasurement<NX, NY> {
-    /// Compiles `spec`; fails when it is invalid or of other dimensions.
+impl<const NX: usize> EquationMeasurement<NX> {
+    /// Compiles `spec`; fails when it is invalid or reads another number of states.
     pub fn new(spec: &EquationOutputSpec) -> Result<Self, EquationError> {
         let outputs = EquationOutputs::new(spec)?;
-        for (what, expected, found) in [
-            ("states", NX, outputs.num_states),
-            ("outputs", NY, outputs.num_outputs()),
-        ] {
-            if expected != found {
-                return Err(EquationError::DimensionMismatch {
-                    what,
-                    expected,
-                    found,
-                });
-            }
+        if outputs.num_states != NX {
+            return Err(EquationError::DimensionMismatch {
+                what: "states",
+                expected: NX,
+                found: outputs.num_states,
+            });
         }
-        let angles = std::array::from_fn(|i| outputs.angles[i]);
-        Ok(Self { outputs, angles })
+        Ok(Self { outputs })
+    }
+
+    /// The run-time outputs this measurement evaluates.
+    pub fn equations(&self) -> &EquationOutputs {
+        &self.outputs
     }
 }
 
-impl<const NX: usize, const NY: usize> Measurement<NX, NY> for EquationMeasurement<NX, NY> {
-    #[inline]
-    fn measure<S: Scalar>(&self, x: &[S; NX]) -> [S; NY] {
-        let mut out = [S::zero(); NY];
-        self.outputs.outputs(x, &mut out);
-        out
+impl<const NX: usize> Measurement<NX> for EquationMeasurement<NX> {
+    fn outputs(&self) -> usize {
+        self.outputs.num_outputs()
     }
 
-    fn angle_outputs(&self) -> [bool; NY] {
-        self.angles
+    #[inline]
+    fn measure_into<S: Scalar>(&self, x: &[S; NX], y: &mut [S]) {
+        self.outputs.outputs(x, y);
+    }
+
+    fn angle_outputs(&self, out: &mut [bool]) {
+        out.copy_from_slice(&self.outputs.angles);
     }
 
     fn output_names(&self) -> Vec<String> {
