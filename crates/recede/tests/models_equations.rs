@@ -571,3 +571,31 @@ fn output_errors() {
         }
     ));
 }
+
+/// A right-nested sum keeps every left term alive until the innermost sum: 70 live
+/// registers, beyond the stack buckets (the heap fallback), and the value and derivative
+/// still right.
+#[test]
+fn many_live_registers() {
+    let n = 70;
+    let mut text = String::new();
+    for k in 1..=n {
+        text.push_str(&format!("sin({k}*x) + ("));
+    }
+    text.push('0');
+    text.push_str(&")".repeat(n));
+    let (value, slope, _) = eval1(&text, 0.3);
+    let want: f64 = (1..=n).map(|k| (k as f64 * 0.3).sin()).sum();
+    let want_slope: f64 = (1..=n).map(|k| k as f64 * (k as f64 * 0.3).cos()).sum();
+    assert!((value - want).abs() < 1e-12, "{value} vs {want}");
+    assert!((slope - want_slope).abs() < 1e-9, "{slope} vs {want_slope}");
+    let spec = EquationModelSpec {
+        states: names(&["x"]),
+        controls: names(&["u"]),
+        parameters: vec![],
+        equations: Equations::Rhs(vec![text]),
+        angles: vec![],
+        pose: None,
+    };
+    assert!(EquationModel::new(&spec).unwrap().tape().registers() > 64);
+}

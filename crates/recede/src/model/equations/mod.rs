@@ -75,6 +75,7 @@
 //! ```
 
 mod error;
+mod lower;
 mod model;
 mod parser;
 mod tape;

@@ -2,8 +2,9 @@
 //! implement [`Dynamics`] and [`Measurement`].
 
 use super::error::{EquationError, Location};
+use super::lower::TapeBuilder;
 use super::parser::{is_identifier, Parser, CONSTANTS, FUNCTIONS};
-use super::tape::{Arg, Symbol, Tape, TapeBuilder};
+use super::tape::{Arg, Symbol, Tape};
 use crate::model::{Dynamics, Measurement, PlanarPose, Scalar};
 use std::collections::HashMap;
 
