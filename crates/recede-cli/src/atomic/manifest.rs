@@ -12,12 +12,34 @@ const MANIFEST_HEADER: &str = "recede output manifest 1";
 
 /// FNV-1a, 64 bits: enough to notice that a file changed since recede wrote it.
 pub(super) fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    fnv1a_update(FNV_OFFSET, bytes)
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+fn fnv1a_update(mut h: u64, bytes: &[u8]) -> u64 {
     for &b in bytes {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
     h
+}
+
+/// The size and [`fnv1a`] hash of the file at `path`, read in pieces (a run's steps.csv
+/// can be hundreds of megabytes).
+fn hash_file(path: &Path) -> io::Result<(u64, u64)> {
+    use std::io::Read;
+    let mut file = fs::File::open(path)?;
+    let mut buf = vec![0u8; 1 << 16];
+    let (mut size, mut h) = (0u64, FNV_OFFSET);
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            return Ok((size, h));
+        }
+        size += n as u64;
+        h = fnv1a_update(h, &buf[..n]);
+    }
 }
 
 /// Every file under `dir` (relative paths with `/`), and every folder; symbolic links and
@@ -52,8 +74,8 @@ pub(super) fn manifest_of(dir: &Path) -> io::Result<String> {
         if f == MANIFEST_FILE || f == STAGING_MARKER {
             continue;
         }
-        let bytes = fs::read(dir.join(&f))?;
-        text.push_str(&format!("{} {:016x} {f}\n", bytes.len(), fnv1a(&bytes)));
+        let (size, hash) = hash_file(&dir.join(&f))?;
+        text.push_str(&format!("{size} {hash:016x} {f}\n"));
     }
     Ok(text)
 }
@@ -111,7 +133,7 @@ pub(super) fn verify_replaceable(path: &Path) -> Result<(), OutputError> {
             Some(&(size, hash)) => {
                 let p = path.join(f);
                 let same = fs::symlink_metadata(&p).is_ok_and(|m| m.is_file() && m.len() == size)
-                    && fs::read(&p).is_ok_and(|b| fnv1a(&b) == hash);
+                    && hash_file(&p).is_ok_and(|(_, h)| h == hash);
                 if !same {
                     changed.push(f.clone());
                 }

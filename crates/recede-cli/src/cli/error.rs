@@ -147,12 +147,16 @@ fn is_snippet_line(line: &str) -> bool {
 }
 
 /// Replaces every run of number characters longer than [`LONG_NUMBER`] that parses as a
-/// float by its shortest exponent form.
+/// float by its shortest exponent form; not inside a word or a path (`run-000...0/`).
 fn compact_numbers(message: &str) -> String {
     let mut out = String::with_capacity(message.len());
     let mut token = String::new();
     let flush = |token: &mut String, out: &mut String| {
-        if token.len() > LONG_NUMBER {
+        let in_word = out
+            .chars()
+            .last()
+            .is_some_and(|c| c.is_alphanumeric() || "/\\_.~".contains(c));
+        if token.len() > LONG_NUMBER && !in_word {
             if let Ok(v) = token.parse::<f64>() {
                 out.push_str(&compact(v));
                 token.clear();
@@ -266,6 +270,8 @@ mod tests {
         let big = format!("1{}", "0".repeat(308));
         assert_eq!(tidy(&format!("dt = {big}, got 40")), "dt = 1e308, got 40");
         assert_eq!(tidy("x = 0.30000000000000004"), "x = 0.30000000000000004");
+        let path = format!("runs/r{big}/x");
+        assert_eq!(tidy(&path), path, "not inside a path");
         assert_eq!(compact(-2.5e-300), "-2.5e-300");
         assert_eq!(compact(40.0), "40");
     }
