@@ -409,3 +409,74 @@ pub fn compare(
     let paired = paired(&mhe, &ekf);
     Ok(Comparison { mhe, ekf, paired })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn finished(seed: u64, distance: f64) -> SeedRun {
+        let mut run = failed(seed, String::new()).run;
+        run.outcome.error = None;
+        run.outcome.reached_goal = false;
+        run.outcome.steps = 40;
+        run.outcome.final_truth_distance = distance;
+        run
+    }
+
+    fn result(runs: Vec<SeedRun>) -> MonteCarloResult {
+        let scenario = Scenario::builtin("workshop").unwrap();
+        let seeds = 0..runs.len() as u64;
+        let summary = summarize(&scenario, &seeds, &runs);
+        MonteCarloResult {
+            scenario,
+            seeds,
+            runs,
+            summary,
+            timing: TimingSummary::default(),
+        }
+    }
+
+    #[test]
+    fn failed_runs_are_counted_by_reason_and_left_out_of_the_statistics() {
+        let r = result(vec![
+            failed(0, "num_path: too many".into()).run,
+            finished(1, 0.25),
+            failed(2, "num_path: too many".into()).run,
+            failed(3, "panic: index out of bounds".into()).run,
+        ]);
+        let s = &r.summary;
+        assert_eq!((s.runs, s.errors, s.panics, s.finished), (4, 3, 1, 1));
+        assert_eq!(s.failures.len(), 2);
+        assert_eq!(
+            (s.failures[0].reason.as_str(), s.failures[0].runs),
+            ("num_path: too many", 2)
+        );
+        assert_eq!(s.failures[1].runs, 1);
+        // The failed runs' zeros are in no statistic.
+        assert_eq!(s.final_truth_distance.count, 1);
+        assert_eq!(s.final_truth_distance.mean, 0.25);
+        assert_eq!(s.steps.median, 40.0);
+        let table = format_table(&r);
+        assert!(table.contains("FAILED: 3 of 4 runs (1 panics)"), "{table}");
+        assert!(table.contains("2 x num_path: too many"), "{table}");
+        assert!(table.contains("per run (1 finished)"), "{table}");
+        assert!(table.contains("0.2500"), "{table}");
+    }
+
+    #[test]
+    fn when_every_run_fails_there_are_no_statistics_to_misread() {
+        let r = result(vec![
+            failed(0, "boom".into()).run,
+            failed(1, "boom".into()).run,
+        ]);
+        let table = format_table(&r);
+        assert!(table.contains("FAILED: 2 of 2 runs"), "{table}");
+        assert!(table.contains("no run finished"), "{table}");
+        assert!(!table.contains("final truth-goal distance"), "{table}");
+        let json: serde_json::Value = serde_json::from_str(&summary_json(&r).unwrap()).unwrap();
+        assert_eq!(json["finished"], 0);
+        assert!(json["final_truth_distance"]["mean"].is_null(), "{json}");
+        assert_eq!(json["final_truth_distance"]["count"], 0);
+        assert_eq!(json["failures"][0]["runs"], 2);
+    }
+}
