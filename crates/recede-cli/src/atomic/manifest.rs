@@ -9,6 +9,16 @@ use std::path::Path;
 use super::{OutputError, MANIFEST_FILE, STAGING_MARKER};
 
 const MANIFEST_HEADER: &str = "recede output manifest 1";
+/// The line of a manifest that gives the folder's own name.
+const NAME_TAG: &str = "@name ";
+
+/// The folder name a manifest was written for (to put a folder moved aside back).
+pub(super) fn manifest_name(folder: &Path) -> Option<String> {
+    let text = fs::read_to_string(folder.join(MANIFEST_FILE)).ok()?;
+    let mut lines = text.lines();
+    (lines.next()? == MANIFEST_HEADER).then_some(())?;
+    lines.next()?.strip_prefix(NAME_TAG).map(str::to_string)
+}
 
 /// FNV-1a, 64 bits: enough to notice that a file changed since recede wrote it.
 pub(super) fn fnv1a(bytes: &[u8]) -> u64 {
@@ -65,11 +75,12 @@ fn walk(
     Ok(())
 }
 
-/// The manifest text of the folder `dir`: one line per file, `size hash path`.
-pub(super) fn manifest_of(dir: &Path) -> io::Result<String> {
+/// The manifest text of the folder `dir`, to be placed as `name`: a line with the name,
+/// then one line per file, `size hash path`.
+pub(super) fn manifest_of(dir: &Path, name: &str) -> io::Result<String> {
     let (mut files, mut dirs) = (Vec::new(), Vec::new());
     walk(dir, "", &mut files, &mut dirs)?;
-    let mut text = format!("{MANIFEST_HEADER}\n");
+    let mut text = format!("{MANIFEST_HEADER}\n{NAME_TAG}{name}\n");
     for f in files {
         if f == MANIFEST_FILE || f == STAGING_MARKER {
             continue;
@@ -87,6 +98,9 @@ fn parse_manifest(text: &str) -> Option<BTreeMap<String, (u64, u64)>> {
     }
     let mut out = BTreeMap::new();
     for line in lines {
+        if line.starts_with('@') {
+            continue;
+        }
         let mut parts = line.splitn(3, ' ');
         let size = parts.next()?.parse().ok()?;
         let hash = u64::from_str_radix(parts.next()?, 16).ok()?;

@@ -13,7 +13,9 @@
 //! - The staging folders of this process are listed in a registry: [`remove_unfinished`]
 //!   (called on SIGINT / SIGTERM) removes them. A staging folder left by a process that no
 //!   longer runs (killed with SIGKILL, a power cut) is removed by the next output to the
-//!   same parent folder, and only when it carries recede's staging marker.
+//!   same parent folder, and only when it carries recede's staging marker; an old folder
+//!   that such a process had moved aside to replace it goes back under its name (its
+//!   manifest records it) when nothing took its place, and is removed otherwise.
 
 use std::fs;
 use std::io;
@@ -23,7 +25,7 @@ use std::sync::Mutex;
 
 mod manifest;
 
-use manifest::{fnv1a, manifest_of, verify_replaceable};
+use manifest::{fnv1a, manifest_name, manifest_of, verify_replaceable};
 
 /// The manifest of a finished output folder: which files recede wrote there.
 pub const MANIFEST_FILE: &str = ".recede-manifest";
@@ -357,13 +359,25 @@ fn process_alive(pid: u32) -> bool {
 }
 
 /// Removes `.*.partial-PID` folders in `parent` whose process is gone and that carry the
-/// staging marker naming that same process.
+/// staging marker naming that same process. A `.*.old-PID` folder of a gone process (an
+/// output being replaced when the process was killed) goes back under its name when nothing
+/// took its place, and is removed when its manifest shows it is all recede's.
 fn remove_stale(parent: &Path) {
     let Ok(entries) = fs::read_dir(parent) else {
         return;
     };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
+        if let Some(pid) = name
+            .strip_prefix('.')
+            .and_then(|n| n.rsplit_once(".old-"))
+            .and_then(|(_, pid)| pid.parse::<u32>().ok())
+        {
+            if pid != std::process::id() && !process_alive(pid) {
+                restore_or_remove(parent, &e.path());
+            }
+            continue;
+        }
         let Some(pid) = name
             .strip_prefix('.')
             .and_then(|n| n.rsplit_once(".partial-"))
@@ -378,6 +392,21 @@ fn remove_stale(parent: &Path) {
         if marker.lines().next() == Some(pid.to_string().as_str()) {
             let _ = fs::remove_dir_all(e.path());
         }
+    }
+}
+
+fn restore_or_remove(parent: &Path, old: &Path) {
+    let Some(name) = manifest_name(old) else {
+        return;
+    };
+    let home = parent.join(&name);
+    if Path::new(&name).components().count() != 1 || name.starts_with('.') {
+        return;
+    }
+    if fs::symlink_metadata(&home).is_err() {
+        let _ = fs::rename(old, &home);
+    } else if verify_replaceable(old).is_ok() {
+        let _ = fs::remove_dir_all(old);
     }
 }
 
@@ -406,7 +435,8 @@ impl Staged {
     /// Writes the manifest and moves the staging folder to its final name, replacing the old
     /// folder when `--force` allowed it (checked again now); returns the final path.
     pub fn commit(mut self) -> Result<PathBuf, OutputError> {
-        let manifest = manifest_of(&self.dir).map_err(|e| OutputError::io(&self.dir, e))?;
+        let manifest = manifest_of(&self.dir, &self.destination.name)
+            .map_err(|e| OutputError::io(&self.dir, e))?;
         self.write(MANIFEST_FILE, manifest)?;
         let marker = self.dir.join(STAGING_MARKER);
         fs::remove_file(&marker).map_err(|e| OutputError::io(&marker, e))?;
@@ -521,12 +551,28 @@ mod tests {
         fs::write(stale.join(STAGING_MARKER), "4294967295\nrun\n").unwrap();
         let unmarked = dir.join(".mine.partial-4294967294");
         fs::create_dir(&unmarked).unwrap();
+        // A folder moved aside by a killed `--force`: put back when nothing replaced it.
+        let out = dir.join("run");
+        let staged = Destination::check(&out, false).unwrap().stage().unwrap();
+        staged.write("a.csv", "1\n").unwrap();
+        staged.commit().unwrap();
+        let aside = dir.join(".run~00000000.old-4294967295");
+        fs::rename(&out, &aside).unwrap();
         remove_stale(&dir);
         assert!(!stale.exists() || !cfg!(target_os = "linux"));
         assert!(
             unmarked.exists(),
             "a folder without the marker is not recede's"
         );
+        if cfg!(target_os = "linux") {
+            assert!(!aside.exists() && out.join("a.csv").is_file());
+            // And removed when the new folder is in place.
+            fs::create_dir(&aside).unwrap();
+            fs::copy(out.join(MANIFEST_FILE), aside.join(MANIFEST_FILE)).unwrap();
+            fs::copy(out.join("a.csv"), aside.join("a.csv")).unwrap();
+            remove_stale(&dir);
+            assert!(!aside.exists());
+        }
         let _ = fs::remove_dir_all(&dir);
     }
 }
