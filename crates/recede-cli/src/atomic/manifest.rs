@@ -9,15 +9,47 @@ use std::path::Path;
 use super::{OutputError, MANIFEST_FILE, STAGING_MARKER};
 
 const MANIFEST_HEADER: &str = "recede output manifest 1";
+/// The line of a manifest that gives the folder's own name.
+const NAME_TAG: &str = "@name ";
+
+/// The folder name a manifest was written for (to put a folder moved aside back).
+pub(super) fn manifest_name(folder: &Path) -> Option<String> {
+    let text = fs::read_to_string(folder.join(MANIFEST_FILE)).ok()?;
+    let mut lines = text.lines();
+    (lines.next()? == MANIFEST_HEADER).then_some(())?;
+    lines.next()?.strip_prefix(NAME_TAG).map(str::to_string)
+}
 
 /// FNV-1a, 64 bits: enough to notice that a file changed since recede wrote it.
 pub(super) fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    fnv1a_update(FNV_OFFSET, bytes)
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+
+fn fnv1a_update(mut h: u64, bytes: &[u8]) -> u64 {
     for &b in bytes {
         h ^= u64::from(b);
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
     h
+}
+
+/// The size and [`fnv1a`] hash of the file at `path`, read in pieces (a run's steps.csv
+/// can be hundreds of megabytes).
+fn hash_file(path: &Path) -> io::Result<(u64, u64)> {
+    use std::io::Read;
+    let mut file = fs::File::open(path)?;
+    let mut buf = vec![0u8; 1 << 16];
+    let (mut size, mut h) = (0u64, FNV_OFFSET);
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            return Ok((size, h));
+        }
+        size += n as u64;
+        h = fnv1a_update(h, &buf[..n]);
+    }
 }
 
 /// Every file under `dir` (relative paths with `/`), and every folder; symbolic links and
@@ -43,17 +75,18 @@ fn walk(
     Ok(())
 }
 
-/// The manifest text of the folder `dir`: one line per file, `size hash path`.
-pub(super) fn manifest_of(dir: &Path) -> io::Result<String> {
+/// The manifest text of the folder `dir`, to be placed as `name`: a line with the name,
+/// then one line per file, `size hash path`.
+pub(super) fn manifest_of(dir: &Path, name: &str) -> io::Result<String> {
     let (mut files, mut dirs) = (Vec::new(), Vec::new());
     walk(dir, "", &mut files, &mut dirs)?;
-    let mut text = format!("{MANIFEST_HEADER}\n");
+    let mut text = format!("{MANIFEST_HEADER}\n{NAME_TAG}{name}\n");
     for f in files {
         if f == MANIFEST_FILE || f == STAGING_MARKER {
             continue;
         }
-        let bytes = fs::read(dir.join(&f))?;
-        text.push_str(&format!("{} {:016x} {f}\n", bytes.len(), fnv1a(&bytes)));
+        let (size, hash) = hash_file(&dir.join(&f))?;
+        text.push_str(&format!("{size} {hash:016x} {f}\n"));
     }
     Ok(text)
 }
@@ -65,6 +98,9 @@ fn parse_manifest(text: &str) -> Option<BTreeMap<String, (u64, u64)>> {
     }
     let mut out = BTreeMap::new();
     for line in lines {
+        if line.starts_with('@') {
+            continue;
+        }
         let mut parts = line.splitn(3, ' ');
         let size = parts.next()?.parse().ok()?;
         let hash = u64::from_str_radix(parts.next()?, 16).ok()?;
@@ -111,7 +147,7 @@ pub(super) fn verify_replaceable(path: &Path) -> Result<(), OutputError> {
             Some(&(size, hash)) => {
                 let p = path.join(f);
                 let same = fs::symlink_metadata(&p).is_ok_and(|m| m.is_file() && m.len() == size)
-                    && fs::read(&p).is_ok_and(|b| fnv1a(&b) == hash);
+                    && hash_file(&p).is_ok_and(|(_, h)| h == hash);
                 if !same {
                     changed.push(f.clone());
                 }
