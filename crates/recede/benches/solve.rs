@@ -25,7 +25,7 @@ fn reference_noise() -> NoiseSource {
 /// The seed scenario from the reference start, and one closed-loop run of it.
 fn seed_run() -> (Scenario, recede::sim::RunOutput) {
     let mut scenario = Scenario::builtin("seed").expect("seed");
-    scenario.start = [0.3, 0.2, 0.0];
+    scenario.start = vec![0.3, 0.2, 0.0];
     let out = run(&scenario, &mut reference_noise(), &LoopSettings::default()).expect("run");
     (scenario, out)
 }

@@ -36,7 +36,7 @@ struct LoopTimes {
 
 fn recede_loop(root: &Path, repeats: usize) -> LoopTimes {
     let mut scenario = Scenario::builtin("seed").expect("built-in seed");
-    scenario.start = [0.3, 0.2, 0.0];
+    scenario.start = vec![0.3, 0.2, 0.0];
     let noise_file = root.join("crates/recede/tests/data/reference/closed_loop_seed_noise.csv");
     let (mut mpc, mut mhe, mut whole) = (Vec::new(), Vec::new(), Vec::new());
     let mut steps = 0;

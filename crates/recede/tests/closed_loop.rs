@@ -33,7 +33,7 @@ fn seed_closed_loop_matches_ipopt() {
         serde_json::from_str(&std::fs::read_to_string(data("closed_loop_seed.json")).unwrap())
             .unwrap();
     let mut scenario = Scenario::builtin("seed").unwrap();
-    scenario.start = reference.start;
+    scenario.start = reference.start.to_vec();
     scenario.validate().unwrap();
     let mut noise =
         NoiseSource::replay_file(data(&reference.noise_file), &NoiseChannels::seed()).unwrap();

@@ -300,15 +300,17 @@ fn the_covariance_stays_symmetric_and_positive_with_precise_sensors() {
 fn the_estimator_falls_back_on_bad_data_and_masks_zero_range() {
     let mut s = Scenario::builtin("seed").unwrap();
     s.estimator.kind = EstimatorKind::Ekf;
-    let prior_variance = s.estimator.prior_std.map(|v| v * v);
+    let p = &s.estimator.prior_std;
+    let prior_variance = [p[0] * p[0], p[1] * p[1], p[2] * p[2]];
     let model = Discretized::new(recede::model::Unicycle, s.dt, s.integrator);
+    let a = &s.noise.actuator_std;
     let ekf = Ekf::new(
         model,
         RangeBearing::default(),
-        s.start,
+        [s.start[0], s.start[1], s.start[2]],
         prior_variance,
-        s.noise.actuator_std,
-        &s.noise.sensor_std,
+        [a[0], a[1]],
+        &s.sensor_std(),
     )
     .unwrap();
     let mut est = EkfEstimator::new(ekf, prior_variance, false);

@@ -122,7 +122,7 @@ fn a_first_state_outside_the_state_bounds_is_infeasible() {
 #[test]
 fn a_goal_outside_the_bounds_is_a_scenario_error_and_a_solvable_problem() {
     let mut s = Scenario::builtin("seed").unwrap();
-    s.goal = [5.0, 3.5, 0.0];
+    s.goal = vec![5.0, 3.5, 0.0];
     let err = s.validate().unwrap_err();
     assert!(
         err.to_string().starts_with("goal[0]: 5 is outside [-4, 4]"),
@@ -258,8 +258,8 @@ fn a_goal_heading_of_pi_is_reached_from_minus_pi_without_a_turn() {
         s.estimator.kind = kind;
         s.estimator.startup = Startup::Growing;
         // Facing -x, the goal 1.5 m ahead with the heading written the other way round.
-        s.start = [3.0, 1.0, -PI];
-        s.goal = [1.5, 1.0, PI];
+        s.start = vec![3.0, 1.0, -PI];
+        s.goal = vec![1.5, 1.0, PI];
         let out = run_ok(&s, 5);
         assert!(out.summary.reached_goal, "{kind:?}: {}", describe(&out));
         // -pi and pi are the same heading: the robot never turns around.
@@ -287,8 +287,8 @@ fn a_goal_behind_the_sensor_is_reached() {
         s.estimator.startup = Startup::Growing;
         // Behind the sensor, on the bearing's branch cut (bearing near +-pi): the seed's
         // atan(py / px) would put it in front, and the bearing noise wraps around.
-        s.start = [0.5, 0.5, PI / 2.0];
-        s.goal = [-2.0, 0.0, PI];
+        s.start = vec![0.5, 0.5, PI / 2.0];
+        s.goal = vec![-2.0, 0.0, PI];
         let out = run_ok(&s, 9);
         assert!(out.summary.reached_goal, "{kind:?}: {}", describe(&out));
         assert!(

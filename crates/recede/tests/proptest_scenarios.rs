@@ -127,25 +127,25 @@ fn build(d: &Draw) -> Scenario {
     s.mpc.horizon = d.mpc_horizon;
     s.estimator.horizon = d.mhe_horizon;
     // Some state weight must be positive.
-    s.mpc.state_weight = [
+    s.mpc.state_weight = vec![
         d.state_weight[0] + 1e-3,
         d.state_weight[1],
         d.state_weight[2],
     ];
-    s.mpc.control_weight = d.control_weight;
-    s.mpc.terminal_weight = d.terminal_weight;
+    s.mpc.control_weight = d.control_weight.to_vec();
+    s.mpc.terminal_weight = d.terminal_weight.to_vec();
     for (i, &w) in d.half_width.iter().enumerate() {
         s.mpc.state_lower[i] = -w;
         s.mpc.state_upper[i] = w;
         s.estimator.state_lower[i] = -w;
         s.estimator.state_upper[i] = w;
     }
-    s.start = place(d.start, d.half_width);
-    s.goal = place(d.goal, d.half_width);
+    s.start = place(d.start, d.half_width).to_vec();
+    s.goal = place(d.goal, d.half_width).to_vec();
     s.goal_tolerance = d.tolerance;
-    s.noise.actuator_std = d.actuator_std;
-    s.noise.sensor_std = d.sensor_std;
-    s.estimator.prior_std = d.prior_std;
+    s.noise.actuator_std = d.actuator_std.to_vec();
+    s.noise.sensor_std = Some(d.sensor_std.to_vec());
+    s.estimator.prior_std = d.prior_std.to_vec();
     s.estimator.kind = if d.ekf {
         EstimatorKind::Ekf
     } else {

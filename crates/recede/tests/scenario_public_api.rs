@@ -31,7 +31,7 @@ fn scenario_files_are_read_and_errors_name_field_and_file() {
     let path = dir.join("tracking.toml");
     std::fs::write(&path, scenario::builtin_toml("tracking").unwrap()).unwrap();
     let s = Scenario::from_file(&path).unwrap();
-    assert_eq!(s.reference_at(10.0), ([5.0, 1.0, 0.0], [0.5, 0.0]));
+    assert_eq!(s.reference_at(10.0), (vec![5.0, 1.0, 0.0], vec![0.5, 0.0]));
 
     let bad = dir.join("bad.toml");
     let text = scenario::builtin_toml("seed")

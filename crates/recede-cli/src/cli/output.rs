@@ -3,32 +3,22 @@
 use std::fmt::Write as _;
 
 use recede::scenario::Scenario;
-use recede::sim::record::{SolveRecord, StepRecord};
+use recede::sim::record::{RecordNames, SolveRecord, StepRecord};
 use recede::sim::RunOutput;
 use serde::Serialize;
 use serde_json::Value;
 
-/// The header of `steps.csv`: everything a seed reproduces bit for bit. The wall-clock
-/// solve times are in `timing.csv`, so that two runs of the same seed give byte-identical
-/// `steps.csv` files.
-pub const STEPS_HEADER: &str = "step,t,\
-truth_px,truth_py,truth_theta,\
-est_px,est_py,est_theta,\
-ref_px,ref_py,ref_theta,\
-range_clean,bearing_clean,range_meas,bearing_meas,\
-v_cmd,omega_cmd,v_applied,omega_applied,\
-mpc_status,mpc_iterations,mpc_fallback,\
-mhe_status,mhe_iterations,mhe_fallback";
-
 /// The header of `timing.csv`: the wall-clock solve times of each step, in microseconds.
 pub const TIMING_HEADER: &str = "step,mpc_solve_us,mhe_solve_us";
 
-/// `steps.csv`: one row per step. Numbers are written in Rust's shortest round-trip form
+/// `steps.csv`: the header [`RecordNames::step_columns`] (the seed's is
+/// `step,t,truth_px,...,mhe_status,mhe_iterations,mhe_fallback`; everything a seed
+/// reproduces bit for bit), then one row per step. Numbers are written in Rust's shortest round-trip form
 /// (they read back bit for bit), except `t`, rounded to 1e-9 s for readability. The
 /// estimator columns are empty at steps where no estimator ran.
-pub fn steps_csv(steps: &[StepRecord]) -> String {
+pub fn steps_csv(names: &RecordNames, steps: &[StepRecord]) -> String {
     let mut out = String::with_capacity(64 + steps.len() * 400);
-    out.push_str(STEPS_HEADER);
+    out.push_str(&names.step_columns().join(","));
     out.push('\n');
     for s in steps {
         let t = (s.t * 1e9).round() / 1e9;

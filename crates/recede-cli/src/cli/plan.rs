@@ -20,15 +20,10 @@ pub struct PlanArgs {
     #[arg(short, long, value_name = "NAME|FILE", default_value = DEFAULT_SCENARIO)]
     pub scenario: String,
 
-    /// State to plan from, `px,py,theta` (m, m, rad); negative numbers as typed:
-    /// `--state -2,1.5,-2.5`.
-    #[arg(
-        long,
-        value_name = "PX,PY,THETA",
-        allow_hyphen_values = true,
-        value_parser = parse_state
-    )]
-    pub state: [f64; 3],
+    /// State to plan from, one number per model state (the unicycle's `px,py,theta` in m,
+    /// m, rad); negative numbers as typed: `--state -2,1.5,-2.5`.
+    #[arg(long, value_name = "PX,PY,THETA", allow_hyphen_values = true)]
+    pub state: String,
 
     /// Print JSON instead of tables.
     #[arg(long)]
@@ -49,21 +44,25 @@ Examples:
   recede plan --state -2,1.5,-2.5
   recede plan --scenario obstacle --state 0,0,0 --json";
 
-/// Parses `px,py,theta`: exactly three finite numbers.
-pub fn parse_state(text: &str) -> Result<[f64; 3], String> {
+/// Parses a state: one finite number per name in `names` (the model's states), comma
+/// separated.
+pub fn parse_state(text: &str, names: &[String]) -> Result<Vec<f64>, String> {
+    let n = names.len();
+    let joined = names.join(",");
     if text.trim().is_empty() {
-        return Err("expected 3 comma-separated numbers px,py,theta, got nothing".into());
+        return Err(format!(
+            "expected {n} comma-separated numbers {joined}, got nothing"
+        ));
     }
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
+    if parts.len() != n {
         return Err(format!(
-            "expected 3 comma-separated numbers px,py,theta, found {} value{}",
+            "expected {n} comma-separated numbers {joined}, found {} value{}",
             parts.len(),
             if parts.len() == 1 { "" } else { "s" }
         ));
     }
-    let names = ["px", "py", "theta"];
-    let mut state = [0.0; 3];
+    let mut state = vec![0.0; n];
     for (i, part) in parts.iter().enumerate() {
         let v: f64 = part
             .parse()
@@ -80,7 +79,9 @@ pub fn parse_state(text: &str) -> Result<[f64; 3], String> {
 pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
     let loaded = source::load(&args.scenario)?;
     let scenario = &loaded.scenario;
-    let x = args.state;
+    let info_names = scenario.model_info();
+    let x = parse_state(&args.state, &info_names.states)
+        .map_err(|e| CliError::bad_input(format!("--state: {e}")))?;
     check_state(scenario, &x)?;
 
     // The scenario builds the MPC, with its reference at t = 0.
@@ -121,8 +122,10 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "recede plan: {} ({}) from [{}, {}, {}]",
-            scenario.name, loaded.origin, x[0], x[1], x[2]
+            "recede plan: {} ({}) from [{}]",
+            scenario.name,
+            loaded.origin,
+            x.iter().map(f64::to_string).collect::<Vec<_>>().join(", ")
         );
         let _ = writeln!(s, "  {:<16} {}", "status", info.status);
         let _ = writeln!(s, "  {:<16} {}", "objective", info.objective);
@@ -138,32 +141,34 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
             "solve time",
             info.solve_time.as_secs_f64() * 1e6
         );
+        let first: Vec<String> = info_names
+            .controls
+            .iter()
+            .zip(&step.control)
+            .map(|(name, u)| format!("{name} = {u:.6}"))
+            .collect();
         let _ = writeln!(
             s,
-            "  {:<16} v = {:.6} m/s, omega = {:.6} rad/s{}",
+            "  {:<16} {}{}",
             "first control",
-            step.control[0],
-            step.control[1],
+            first.join(", "),
             if step.fallback { " (fallback)" } else { "" }
         );
         let _ = writeln!(s);
-        let _ = writeln!(
-            s,
-            "  {:>4} {:>8} {:>12} {:>12} {:>12} {:>12} {:>12}",
-            "k", "t [s]", "px [m]", "py [m]", "theta [rad]", "v [m/s]", "omega [rad/s]"
-        );
+        let _ = write!(s, "  {:>4} {:>8}", "k", "t [s]");
+        for name in info_names.states.iter().chain(&info_names.controls) {
+            let _ = write!(s, " {name:>12}");
+        }
+        s.push('\n');
         for (k, xk) in states.iter().enumerate() {
-            let _ = write!(
-                s,
-                "  {:>4} {:>8.3} {:>12.6} {:>12.6} {:>12.6}",
-                k,
-                k as f64 * scenario.dt,
-                xk[0],
-                xk[1],
-                xk[2]
-            );
+            let _ = write!(s, "  {:>4} {:>8.3}", k, k as f64 * scenario.dt);
+            for v in xk {
+                let _ = write!(s, " {v:>12.6}");
+            }
             if let Some(u) = controls.get(k) {
-                let _ = write!(s, " {:>12.6} {:>12.6}", u[0], u[1]);
+                for v in u {
+                    let _ = write!(s, " {v:>12.6}");
+                }
             }
             s.push('\n');
         }
@@ -177,7 +182,7 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
 #[derive(Serialize)]
 struct PlanJson<'a> {
     scenario: &'a str,
-    state: [f64; 3],
+    state: Vec<f64>,
     status: &'static str,
     converged: bool,
     objective: Value,
@@ -205,10 +210,11 @@ fn floats_json(v: &[f64]) -> Vec<Value> {
 }
 
 /// The state must lie within the MPC's state bounds and outside every obstacle.
-fn check_state(scenario: &recede::scenario::Scenario, x: &[f64; 3]) -> Result<(), CliError> {
-    let names = ["px", "py", "theta"];
+fn check_state(scenario: &recede::scenario::Scenario, x: &[f64]) -> Result<(), CliError> {
+    let info = scenario.model_info();
+    let names = &info.states;
     let m = &scenario.mpc;
-    for i in 0..3 {
+    for i in 0..x.len() {
         if x[i] < m.state_lower[i] || x[i] > m.state_upper[i] {
             return Err(CliError::bad_input(format!(
                 "--state: {} = {} is outside the MPC's state bounds [{}, {}] \
@@ -217,14 +223,15 @@ fn check_state(scenario: &recede::scenario::Scenario, x: &[f64; 3]) -> Result<()
             )));
         }
     }
+    let (ix, iy) = info.pose.map_or((0, 1), |p| (p.x, p.y));
     for (k, o) in scenario.obstacles.iter().enumerate() {
         let clearance = o.clearance(scenario.robot_diameter);
-        let distance = (x[0] - o.x).hypot(x[1] - o.y);
+        let distance = (x[ix] - o.x).hypot(x[iy] - o.y);
         if distance < clearance {
             return Err(CliError::bad_input(format!(
                 "--state: the robot at ({}, {}) overlaps obstacles[{k}] at ({}, {}): the \
                  centres are {distance} apart, less than the clearance {clearance}",
-                x[0], x[1], o.x, o.y
+                x[ix], x[iy], o.x, o.y
             )));
         }
     }
@@ -233,12 +240,15 @@ fn check_state(scenario: &recede::scenario::Scenario, x: &[f64; 3]) -> Result<()
 
 #[cfg(test)]
 mod tests {
-    use super::parse_state;
+    fn parse_state(text: &str) -> Result<Vec<f64>, String> {
+        let names = ["px", "py", "theta"].map(String::from);
+        super::parse_state(text, &names)
+    }
 
     #[test]
     fn parses_states() {
-        assert_eq!(parse_state("-2,1.5,-2.5"), Ok([-2.0, 1.5, -2.5]));
-        assert_eq!(parse_state(" 1 , 2 ,3 "), Ok([1.0, 2.0, 3.0]));
+        assert_eq!(parse_state("-2,1.5,-2.5"), Ok(vec![-2.0, 1.5, -2.5]));
+        assert_eq!(parse_state(" 1 , 2 ,3 "), Ok(vec![1.0, 2.0, 3.0]));
         assert!(parse_state("1,2").unwrap_err().contains("found 2 values"));
         assert!(parse_state("1,2,3,4").is_err());
         assert!(parse_state("1,x,3")

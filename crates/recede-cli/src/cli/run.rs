@@ -189,7 +189,7 @@ pub fn default_folder(name: &str, origin: &NoiseOrigin) -> PathBuf {
 }
 
 /// An error while building the loop (before anything runs).
-fn build_error(e: SimError) -> CliError {
+pub fn build_error(e: SimError) -> CliError {
     match e {
         e @ (SimError::Estimator(_) | SimError::Noise(_)) => CliError::bad_input(e.to_string()),
         e @ SimError::Settings(_) => CliError::failure(e.to_string()),
@@ -219,7 +219,7 @@ fn write_folder(
 ) -> Result<PathBuf, CliError> {
     let scenario = &loaded.scenario;
     let staged = destination.stage()?;
-    staged.write("steps.csv", output::steps_csv(&output.steps))?;
+    staged.write("steps.csv", output::steps_csv(&output.names, &output.steps))?;
     if timing.is_some() {
         staged.write("timing.csv", output::timing_csv(&output.steps))?;
     }
@@ -287,7 +287,7 @@ fn report_context(
     ReportContext {
         scenario_name: s.name.clone(),
         dt: s.dt,
-        goal: s.goal,
+        goal: planar_goal(s),
         robot_diameter: s.robot_diameter,
         obstacles: s
             .obstacles
@@ -299,8 +299,8 @@ fn report_context(
             })
             .collect(),
         reference_path,
-        control_lower: s.mpc.control_lower,
-        control_upper: s.mpc.control_upper,
+        control_lower: first_two(&s.mpc.control_lower, f64::NEG_INFINITY),
+        control_upper: first_two(&s.mpc.control_upper, f64::INFINITY),
         scenario_toml: loaded.text.clone(),
         summary_rows: vec![
             ("scenario source".into(), source),
@@ -316,6 +316,27 @@ fn report_context(
             ("recede version".into(), env!("CARGO_PKG_VERSION").into()),
         ],
     }
+}
+
+/// The goal's planar pose `[x, y, heading]` (NaN where the model has none) for the figures.
+fn planar_goal(s: &Scenario) -> [f64; 3] {
+    match s.model_info().pose {
+        Some(p) => [
+            s.goal[p.x],
+            s.goal[p.y],
+            p.heading.map_or(f64::NAN, |h| s.goal[h]),
+        ],
+        None => [f64::NAN; 3],
+    }
+}
+
+/// The first two entries of `v`, `missing` where it has fewer (the controls figure draws
+/// two controls).
+fn first_two(v: &[f64], missing: f64) -> [f64; 2] {
+    [
+        v.first().copied().unwrap_or(missing),
+        v.get(1).copied().unwrap_or(missing),
+    ]
 }
 
 /// A one-line status on stderr, only when both stdout and stderr are terminals.

@@ -58,6 +58,10 @@ pub fn execute(command: &ScenarioCommand) -> Result<(), CliError> {
         ScenarioCommand::Check { scenario } => {
             let loaded = source::load(scenario)?;
             let s = &loaded.scenario;
+            // The same checks as `recede run`: validation (in `load`), then building the
+            // loop, which `run` does before anything runs.
+            recede::scenario::build(s, &recede::sim::LoopSettings::default())
+                .map_err(super::run::build_error)?;
             super::print(&format!(
                 "{}: valid scenario {:?} ({} steps at most, MPC N = {}, MHE N = {})\n",
                 loaded.origin,

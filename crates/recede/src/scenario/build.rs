@@ -4,25 +4,42 @@
 //! The model kind is dispatched on once, here, to a loop monomorphised for its dimensions;
 //! adding a model is its file plus one line in [`build`] and [`build_planner`].
 
-use super::{EstimatorKind, Scenario, Startup};
+use super::{EstimatorKind, ModelConfig, Scenario, SensorConfig, Startup};
 use crate::ekf::Ekf;
 use crate::estimator::{EkfEstimator, Estimator, MheEstimator};
 use crate::mhe::Mhe;
-use crate::model::{Discretized, Dynamics, SensorSuite, Unicycle};
+use crate::model::{
+    Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite, Unicycle,
+};
 use crate::mpc::Mpc;
 use crate::noise::NoiseSource;
 use crate::ocp::{Bounds, TrackingOcp};
 use crate::sim::{ClosedLoop, LoopConfig, LoopSettings, RunRecord, SimError, Simulation};
 use crate::solver::{SettingsError, SolveInfo, SolverSettings};
 
+/// Calls `$body` with `$model` bound to the scenario's model, `$nx` and `$nu` to its
+/// dimensions: the one place that lists the models (one line each).
+macro_rules! with_model {
+    ($config:expr, $model:ident, $nx:ident, $nu:ident => $body:expr) => {
+        match $config {
+            ModelConfig::Unicycle => {
+                const $nx: usize = 3;
+                const $nu: usize = 2;
+                let $model = Unicycle;
+                $body
+            }
+        }
+    };
+}
+
 /// The closed loop of `scenario` (which must be valid: [`Scenario::validate`]).
 pub fn build(
     scenario: &Scenario,
     settings: &LoopSettings,
 ) -> Result<Box<dyn Simulation>, SimError> {
-    Ok(Box::new(closed_loop::<Unicycle, 3, 2>(
-        Unicycle, scenario, settings,
-    )?))
+    with_model!(&scenario.model, model, NX, NU => {
+        Ok(Box::new(closed_loop::<_, NX, NU>(model, scenario, settings)?))
+    })
 }
 
 /// Builds and runs the closed loop of `scenario` with `noise`.
@@ -34,9 +51,23 @@ pub fn run(
     build(scenario, settings)?.run(noise)
 }
 
-/// The sensors of `scenario`.
-pub fn sensors(_scenario: &Scenario) -> SensorSuite {
-    SensorSuite::seed()
+/// The sensors of `scenario` ([`Scenario::sensor_list`]), reading the model's planar pose.
+pub fn sensors(scenario: &Scenario) -> SensorSuite {
+    let pose = scenario.model_info().pose;
+    let position = pose.map_or([0, 1], |p| [p.x, p.y]);
+    let heading = pose.and_then(|p| p.heading).unwrap_or(0);
+    let list = scenario
+        .sensor_list()
+        .into_iter()
+        .map(|c| match c {
+            SensorConfig::RangeBearing { landmarks, .. } => Sensor::RangeBearing(
+                RangeBearing::new(landmarks.iter().map(|l| arr(l)).collect(), position),
+            ),
+            SensorConfig::Position { .. } => Sensor::Position(PositionFix { position }),
+            SensorConfig::Heading { .. } => Sensor::Heading(Heading { heading }),
+        })
+        .collect();
+    SensorSuite::new(list)
 }
 
 /// The first `N` entries of `v` as an array (validation has checked the length).
@@ -144,7 +175,7 @@ where
                 start,
                 prior_variance,
                 arr(&s.noise.actuator_std),
-                &s.noise.sensor_std,
+                &s.sensor_std(),
             )
             .map_err(|err| SimError::Estimator(err.to_string()))?;
             Ok(Box::new(EkfEstimator::new(
@@ -225,7 +256,7 @@ pub fn build_planner(
     scenario: &Scenario,
     settings: SolverSettings,
 ) -> Result<Box<dyn Planner>, SettingsError> {
-    Ok(Box::new(mpc::<Unicycle, 3, 2>(
-        Unicycle, scenario, settings,
-    )?))
+    with_model!(&scenario.model, model, NX, NU => {
+        Ok(Box::new(mpc::<_, NX, NU>(model, scenario, settings)?))
+    })
 }

@@ -23,18 +23,20 @@
 //! [`builtin_toml`] returns the commented text, the template to copy and edit.
 
 pub mod build;
+mod components;
 mod error;
 mod presets;
 mod validate;
 
 pub use build::{build, build_planner, run, Plan, Planner};
+pub use components::{ModelConfig, ModelInfo, SensorConfig};
 pub use error::ScenarioError;
 pub use presets::{builtin_names, builtin_toml, DEFAULT_SCENARIO};
 pub use validate::{MAX_HORIZON, MAX_STEPS};
 
 use crate::model::Integrator;
 use crate::noise::{NoiseError, NoiseSource};
-use crate::ocp::{Bounds, CircleObstacle};
+use crate::ocp::CircleObstacle;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -58,14 +60,18 @@ pub struct Scenario {
     pub integrator: Integrator,
     /// Time limit, s: the run stops after [`Scenario::steps_limit`] steps at most.
     pub duration: f64,
-    /// Initial state `[px, py, theta]` of the ground truth and of the estimate.
-    pub start: [f64; 3],
-    /// Goal state `[px, py, theta]`; with a line reference, the point the line ends at and
-    /// then holds.
-    pub goal: [f64; 3],
-    /// Control at the goal `[v, omega]` (default `[0, 0]`).
+    /// The robot's model (default: the seed's unicycle, `[px, py, theta]`, `[v, omega]`).
+    /// Every state vector below has one entry per model state, every control vector one
+    /// per model control.
+    #[serde(default, skip_serializing_if = "ModelConfig::is_default")]
+    pub model: ModelConfig,
+    /// Initial state of the ground truth and of the estimate.
+    pub start: Vec<f64>,
+    /// Goal state; with a line reference, the point the line ends at and then holds.
+    pub goal: Vec<f64>,
+    /// Control at the goal (default zeros).
     #[serde(default)]
-    pub goal_control: [f64; 2],
+    pub goal_control: Vec<f64>,
     /// The run stops when `|x_est - goal|_2 <= goal_tolerance`.
     pub goal_tolerance: f64,
     /// Robot diameter, m: for drawing, and for the obstacle clearance.
@@ -79,6 +85,10 @@ pub struct Scenario {
     pub estimator: EstimatorConfig,
     /// Actuator and sensor noise.
     pub noise: NoiseConfig,
+    /// The sensors, in output order (default: the seed's range-bearing sensor at the
+    /// origin, with noise `noise.sensor_std`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sensors: Vec<SensorConfig>,
     /// Round obstacles the MPC keeps clear of (default none).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub obstacles: Vec<Obstacle>,
@@ -111,7 +121,7 @@ pub struct ReferenceConfig {
     pub kind: ReferenceKind,
     /// Line start `[px, py]` at time 0, m (line only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub from: Option<[f64; 2]>,
+    pub from: Option<Vec<f64>>,
     /// Speed along the line, m/s (line only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed: Option<f64>,
@@ -124,32 +134,20 @@ pub struct MpcConfig {
     /// Prediction horizon `N` (number of controls), at least 1.
     pub horizon: usize,
     /// Diagonal of the state weight `Q` (each `>= 0`).
-    pub state_weight: [f64; 3],
+    pub state_weight: Vec<f64>,
     /// Diagonal of the control weight `R` (each `> 0`).
-    pub control_weight: [f64; 2],
+    pub control_weight: Vec<f64>,
     /// Diagonal of the terminal weight on `X_N` (each `>= 0`; default zeros, as the seed).
     #[serde(default)]
-    pub terminal_weight: [f64; 3],
+    pub terminal_weight: Vec<f64>,
     /// State lower bounds (`-inf` for none).
-    pub state_lower: [f64; 3],
+    pub state_lower: Vec<f64>,
     /// State upper bounds (`inf` for none).
-    pub state_upper: [f64; 3],
-    /// Control lower bounds `[v, omega]`.
-    pub control_lower: [f64; 2],
-    /// Control upper bounds `[v, omega]`.
-    pub control_upper: [f64; 2],
-}
-
-impl MpcConfig {
-    /// The state bounds.
-    pub fn state_bounds(&self) -> Bounds<3> {
-        Bounds::new(self.state_lower, self.state_upper)
-    }
-
-    /// The control bounds.
-    pub fn control_bounds(&self) -> Bounds<2> {
-        Bounds::new(self.control_lower, self.control_upper)
-    }
+    pub state_upper: Vec<f64>,
+    /// Control lower bounds.
+    pub control_lower: Vec<f64>,
+    /// Control upper bounds.
+    pub control_upper: Vec<f64>,
 }
 
 /// Which estimator closes the loop.
@@ -213,39 +211,30 @@ pub struct EstimatorConfig {
     /// Start-up before the window is full (default `seed`).
     #[serde(default)]
     pub startup: Startup,
-    /// Standard deviation of the initial-state prior `[px, py, theta]`, for the growing
-    /// start-up and the arrival cost (each `> 0`).
-    pub prior_std: [f64; 3],
+    /// Standard deviation of the initial-state prior, for the growing start-up, the
+    /// arrival cost and the EKF (each `> 0`).
+    pub prior_std: Vec<f64>,
     /// State lower bounds.
-    pub state_lower: [f64; 3],
+    pub state_lower: Vec<f64>,
     /// State upper bounds.
-    pub state_upper: [f64; 3],
-    /// Control lower bounds `[v, omega]`.
-    pub control_lower: [f64; 2],
-    /// Control upper bounds `[v, omega]`.
-    pub control_upper: [f64; 2],
-}
-
-impl EstimatorConfig {
-    /// The state bounds.
-    pub fn state_bounds(&self) -> Bounds<3> {
-        Bounds::new(self.state_lower, self.state_upper)
-    }
-
-    /// The control bounds.
-    pub fn control_bounds(&self) -> Bounds<2> {
-        Bounds::new(self.control_lower, self.control_upper)
-    }
+    pub state_upper: Vec<f64>,
+    /// Control lower bounds.
+    pub control_lower: Vec<f64>,
+    /// Control upper bounds.
+    pub control_upper: Vec<f64>,
 }
 
 /// The `[noise]` table: zero-mean Gaussian noise standard deviations (each `> 0`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NoiseConfig {
-    /// Actuator noise `[v (m/s), omega (rad/s)]`, added to the commanded control.
-    pub actuator_std: [f64; 2],
-    /// Sensor noise `[range (m), bearing (rad)]`, added to the measurement.
-    pub sensor_std: [f64; 2],
+    /// Actuator noise, one per control (`[v (m/s), omega (rad/s)]`), added to the commanded
+    /// control.
+    pub actuator_std: Vec<f64>,
+    /// Noise `[range (m), bearing (rad)]` of the seed's sensor, for a scenario without
+    /// `[[sensors]]` (each listed sensor has its own `std` instead).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor_std: Option<Vec<f64>>,
 }
 
 /// One `[[obstacles]]` entry: a round obstacle in the plane.
@@ -283,8 +272,48 @@ impl Scenario {
                 ScenarioError::ParseAt { field, error }
             }
         })?;
+        let mut scenario = scenario;
+        scenario.fill_defaults();
         scenario.validate()?;
         Ok(scenario)
+    }
+
+    /// Fills the vectors left out of the file with their defaults, sized by the model:
+    /// `goal_control` and `mpc.terminal_weight` become zeros.
+    pub fn fill_defaults(&mut self) {
+        let info = self.model.info();
+        if self.goal_control.is_empty() {
+            self.goal_control = vec![0.0; info.controls.len()];
+        }
+        if self.mpc.terminal_weight.is_empty() {
+            self.mpc.terminal_weight = vec![0.0; info.states.len()];
+        }
+    }
+
+    /// The model's names and pose.
+    pub fn model_info(&self) -> ModelInfo {
+        self.model.info()
+    }
+
+    /// The sensors as listed, or the seed's range-bearing sensor at the origin with noise
+    /// `noise.sensor_std` when none are.
+    pub fn sensor_list(&self) -> Vec<SensorConfig> {
+        if self.sensors.is_empty() {
+            vec![SensorConfig::RangeBearing {
+                landmarks: vec![vec![0.0, 0.0]],
+                std: self.noise.sensor_std.clone().unwrap_or_default(),
+            }]
+        } else {
+            self.sensors.clone()
+        }
+    }
+
+    /// The noise standard deviation of every measurement output, in output order.
+    pub fn sensor_std(&self) -> Vec<f64> {
+        self.sensor_list()
+            .iter()
+            .flat_map(SensorConfig::output_std)
+            .collect()
     }
 
     /// Reads, parses and validates the scenario file at `path`; errors name the file.
@@ -346,52 +375,69 @@ impl Scenario {
     /// the reference moves from `from` toward the goal position at `speed` with heading
     /// along the line and `u_ref = [speed, 0]`, and holds `(goal, goal_control)` from the
     /// time it reaches the goal position on (before time 0 it waits at `from`).
-    pub fn reference_at(&self, t: f64) -> ([f64; 3], [f64; 2]) {
-        let hold = (self.goal, self.goal_control);
-        let (ReferenceKind::Line, Some(from), Some(speed)) = (
+    ///
+    /// The line runs in the model's planar position (its heading, if any, along the line);
+    /// the other states hold their goal values, the first control is the speed and the
+    /// others are zero.
+    pub fn reference_at(&self, t: f64) -> (Vec<f64>, Vec<f64>) {
+        let hold = (self.goal.clone(), self.goal_control.clone());
+        let (ReferenceKind::Line, Some(from), Some(speed), Some(pose)) = (
             self.reference.kind,
-            self.reference.from,
+            self.reference.from.as_deref(),
             self.reference.speed,
+            self.model.info().pose,
         ) else {
             return hold;
         };
-        let (dx, dy) = (self.goal[0] - from[0], self.goal[1] - from[1]);
+        let (gx, gy) = (self.goal[pose.x], self.goal[pose.y]);
+        let (dx, dy) = (gx - from[0], gy - from[1]);
         let length = dx.hypot(dy);
         let travelled = (speed * t).max(0.0);
         if travelled >= length {
             return hold;
         }
         let (ux, uy) = (dx / length, dy / length);
-        let state = [
-            from[0] + travelled * ux,
-            from[1] + travelled * uy,
-            dy.atan2(dx),
-        ];
-        (state, [speed, 0.0])
+        let mut state = self.goal.clone();
+        state[pose.x] = from[0] + travelled * ux;
+        state[pose.y] = from[1] + travelled * uy;
+        if let Some(h) = pose.heading {
+            state[h] = dy.atan2(dx);
+        }
+        let mut control = vec![0.0; self.goal_control.len()];
+        if let Some(c) = control.first_mut() {
+            *c = speed;
+        }
+        (state, control)
     }
 
-    /// The diagonal of the MHE measurement weight `V` for `[range, bearing]`, from
-    /// `noise.sensor_std` by the estimator's [`Weighting`].
-    pub fn measurement_weight(&self) -> [f64; 2] {
-        self.noise
-            .sensor_std
-            .map(|s| self.estimator.weighting.weight(s))
+    /// The diagonal of the MHE measurement weight `V`, one entry per measurement output,
+    /// from the sensors' noise std ([`Scenario::sensor_std`]) by the estimator's
+    /// [`Weighting`].
+    pub fn measurement_weight(&self) -> Vec<f64> {
+        let w = self.estimator.weighting;
+        self.sensor_std().iter().map(|&s| w.weight(s)).collect()
     }
 
-    /// The diagonal of the MHE control weight `W` for `[v, omega]`, from
-    /// `noise.actuator_std` by the estimator's [`Weighting`].
-    pub fn control_noise_weight(&self) -> [f64; 2] {
+    /// The diagonal of the MHE control weight `W`, from `noise.actuator_std` by the
+    /// estimator's [`Weighting`].
+    pub fn control_noise_weight(&self) -> Vec<f64> {
+        let w = self.estimator.weighting;
         self.noise
             .actuator_std
-            .map(|s| self.estimator.weighting.weight(s))
+            .iter()
+            .map(|&s| w.weight(s))
+            .collect()
     }
 
     /// The diagonal of the initial-state prior weight `P` (growing start-up, arrival cost),
     /// from `estimator.prior_std` by the estimator's [`Weighting`].
-    pub fn prior_weight(&self) -> [f64; 3] {
+    pub fn prior_weight(&self) -> Vec<f64> {
+        let w = self.estimator.weighting;
         self.estimator
             .prior_std
-            .map(|s| self.estimator.weighting.weight(s))
+            .iter()
+            .map(|&s| w.weight(s))
+            .collect()
     }
 
     /// The obstacles as MPC path constraints, each with clearance
@@ -409,7 +455,7 @@ impl Scenario {
 
     /// Seeded Gaussian noise with this scenario's standard deviations.
     pub fn noise_source(&self, seed: u64) -> Result<NoiseSource, NoiseError> {
-        NoiseSource::gaussian(&self.noise.actuator_std, &self.noise.sensor_std, seed)
+        NoiseSource::gaussian(&self.noise.actuator_std, &self.sensor_std(), seed)
     }
 }
 

@@ -1,6 +1,6 @@
 //! The rules a scenario must satisfy before it runs (see `Scenario::validate`).
 
-use super::{ReferenceKind, Scenario, ScenarioError};
+use super::{ModelInfo, ReferenceKind, Scenario, ScenarioError, SensorConfig};
 use crate::model::wrap_angle;
 
 /// The longest MPC horizon or MHE window a scenario may ask for.
@@ -65,6 +65,138 @@ fn non_negative_all(field: &str, v: &[f64]) -> Check {
             fail(f, format!("must not be negative, got {x}"))
         }
     })
+}
+
+/// A vector of exactly `n` entries, what they are named in `what`.
+fn length(field: &str, v: &[f64], n: usize, what: &str) -> Check {
+    if v.len() == n {
+        Ok(())
+    } else {
+        fail(
+            field,
+            format!("has {} entries, expected {n} ({what})", v.len()),
+        )
+    }
+}
+
+/// `one per state of the unicycle: px, py, theta`.
+fn per_state(info: &ModelInfo) -> String {
+    format!(
+        "one per state of the {}: {}",
+        info.kind,
+        info.states.join(", ")
+    )
+}
+
+/// `one per control of the unicycle: v, omega`.
+fn per_control(info: &ModelInfo) -> String {
+    format!(
+        "one per control of the {}: {}",
+        info.kind,
+        info.controls.join(", ")
+    )
+}
+
+/// Every vector sized by the model has its size.
+fn lengths(s: &Scenario) -> Check {
+    let info = s.model_info();
+    let (nx, nu) = (info.states.len(), info.controls.len());
+    let (xs, us) = (per_state(&info), per_control(&info));
+    let (m, e) = (&s.mpc, &s.estimator);
+    for (field, v, n, what) in [
+        ("start", &s.start, nx, &xs),
+        ("goal", &s.goal, nx, &xs),
+        ("goal_control", &s.goal_control, nu, &us),
+        ("mpc.state_weight", &m.state_weight, nx, &xs),
+        ("mpc.control_weight", &m.control_weight, nu, &us),
+        ("mpc.terminal_weight", &m.terminal_weight, nx, &xs),
+        ("mpc.state_lower", &m.state_lower, nx, &xs),
+        ("mpc.state_upper", &m.state_upper, nx, &xs),
+        ("mpc.control_lower", &m.control_lower, nu, &us),
+        ("mpc.control_upper", &m.control_upper, nu, &us),
+        ("estimator.prior_std", &e.prior_std, nx, &xs),
+        ("estimator.state_lower", &e.state_lower, nx, &xs),
+        ("estimator.state_upper", &e.state_upper, nx, &xs),
+        ("estimator.control_lower", &e.control_lower, nu, &us),
+        ("estimator.control_upper", &e.control_upper, nu, &us),
+        ("noise.actuator_std", &s.noise.actuator_std, nu, &us),
+    ] {
+        length(field, v, n, what)?;
+    }
+    if let Some(from) = &s.reference.from {
+        length("reference.from", from, 2, "the line's start [px, py]")?;
+    }
+    Ok(())
+}
+
+/// The sensors: the seed's default needs `noise.sensor_std`; listed sensors bring their
+/// own std, read the model's planar pose, and the heading sensor its heading.
+fn sensors(s: &Scenario) -> Check {
+    let info = s.model_info();
+    if s.sensors.is_empty() {
+        let Some(std) = &s.noise.sensor_std else {
+            return fail(
+                "noise.sensor_std",
+                "missing: without [[sensors]] the seed's range-bearing sensor needs its                  noise [range, bearing]",
+            );
+        };
+        length(
+            "noise.sensor_std",
+            std,
+            2,
+            "[range, bearing] of the seed's sensor",
+        )?;
+        return positive_all("noise.sensor_std", std);
+    }
+    if s.noise.sensor_std.is_some() {
+        return fail(
+            "noise.sensor_std",
+            "not allowed with [[sensors]]: give each sensor its own std",
+        );
+    }
+    for (k, sensor) in s.sensors.iter().enumerate() {
+        let base = format!("sensors[{k}]");
+        let Some(pose) = info.pose else {
+            return fail(
+                format!("{base}.kind"),
+                format!(
+                    "the {} has no planar position for a {} sensor to read",
+                    info.kind,
+                    sensor.kind()
+                ),
+            );
+        };
+        match sensor {
+            SensorConfig::RangeBearing { landmarks, std } => {
+                if landmarks.is_empty() {
+                    return fail(format!("{base}.landmarks"), "needs at least one landmark");
+                }
+                for (l, m) in landmarks.iter().enumerate() {
+                    let f = format!("{base}.landmarks[{l}]");
+                    length(&f, m, 2, "a landmark [x, y]")?;
+                    finite_all(&f, m)?;
+                }
+                let f = format!("{base}.std");
+                length(&f, std, 2, "[range, bearing]")?;
+                positive_all(&f, std)?;
+            }
+            SensorConfig::Position { std } => {
+                let f = format!("{base}.std");
+                length(&f, std, 2, "[x, y]")?;
+                positive_all(&f, std)?;
+            }
+            SensorConfig::Heading { std } => {
+                if pose.heading.is_none() {
+                    return fail(
+                        format!("{base}.kind"),
+                        format!("the {} has no heading state to measure", info.kind),
+                    );
+                }
+                positive(&format!("{base}.std"), *std)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 fn horizon(field: &str, n: usize) -> Check {
@@ -218,13 +350,26 @@ fn estimator(s: &Scenario) -> Check {
     )
 }
 
-/// The weight `1/std` or `1/std^2` of each std must be a finite number.
-fn weights_finite(field: &str, stds: &[f64], weights: &[f64], rule: &str) -> Check {
-    for (i, (&std, &w)) in stds.iter().zip(weights).enumerate() {
+/// The weight `1/std` or `1/std^2` of each std must be a finite number, and so must its
+/// variance `std^2` (the EKF's covariances).
+fn weights_finite(field: &str, stds: &[f64], weighting: super::Weighting) -> Check {
+    let rule = match weighting {
+        super::Weighting::InverseStd => "1/std",
+        super::Weighting::InverseCovariance => "1/std^2",
+    };
+    for (i, &std) in stds.iter().enumerate() {
+        let w = weighting.weight(std);
         if !w.is_finite() {
             return fail(
                 at(field, i),
                 format!("is too small: its weight {rule} = {w} overflows, got {std}"),
+            );
+        }
+        let variance = std * std;
+        if !variance.is_finite() {
+            return fail(
+                at(field, i),
+                format!("is too large: its variance std^2 = {variance} overflows, got {std:e}"),
             );
         }
     }
@@ -233,29 +378,32 @@ fn weights_finite(field: &str, stds: &[f64], weights: &[f64], rule: &str) -> Che
 
 fn noise(s: &Scenario) -> Check {
     positive_all("noise.actuator_std", &s.noise.actuator_std)?;
-    positive_all("noise.sensor_std", &s.noise.sensor_std)?;
-    let rule = match s.estimator.weighting {
-        super::Weighting::InverseStd => "1/std",
-        super::Weighting::InverseCovariance => "1/std^2",
-    };
-    weights_finite(
-        "noise.actuator_std",
-        &s.noise.actuator_std,
-        &s.control_noise_weight(),
-        rule,
-    )?;
-    weights_finite(
-        "noise.sensor_std",
-        &s.noise.sensor_std,
-        &s.measurement_weight(),
-        rule,
-    )?;
-    weights_finite(
-        "estimator.prior_std",
-        &s.estimator.prior_std,
-        &s.prior_weight(),
-        rule,
-    )
+    let w = s.estimator.weighting;
+    weights_finite("noise.actuator_std", &s.noise.actuator_std, w)?;
+    if s.sensors.is_empty() {
+        if let Some(std) = &s.noise.sensor_std {
+            weights_finite("noise.sensor_std", std, w)?;
+        }
+    }
+    for (k, sensor) in s.sensors.iter().enumerate() {
+        let std = match sensor {
+            SensorConfig::RangeBearing { std, .. } | SensorConfig::Position { std } => std.clone(),
+            SensorConfig::Heading { std } => vec![*std],
+        };
+        let field = format!("sensors[{k}].std");
+        if let SensorConfig::Heading { .. } = sensor {
+            // A scalar: name it without an index.
+            if let Err(e) = weights_finite(&field, &std, w) {
+                let ScenarioError::Invalid { reason, .. } = e else {
+                    return Err(e);
+                };
+                return fail(field, reason);
+            }
+        } else {
+            weights_finite(&field, &std, w)?;
+        }
+    }
+    weights_finite("estimator.prior_std", &s.estimator.prior_std, w)
 }
 
 fn reference(s: &Scenario) -> Check {
@@ -277,7 +425,7 @@ fn reference(s: &Scenario) -> Check {
             Ok(())
         }
         ReferenceKind::Line => {
-            let Some(from) = r.from else {
+            let Some(from) = r.from.as_deref() else {
                 return fail(
                     "reference.from",
                     "missing: reference.kind = \"line\" needs the line's start [px, py]",
@@ -289,22 +437,33 @@ fn reference(s: &Scenario) -> Check {
                     "missing: reference.kind = \"line\" needs the speed along the line",
                 );
             };
-            finite_all("reference.from", &from)?;
+            let Some(pose) = s.model_info().pose else {
+                return fail(
+                    "reference.kind",
+                    "a line reference needs a model with a planar position",
+                );
+            };
+            let (ix, iy) = (pose.x, pose.y);
+            finite_all("reference.from", from)?;
             positive("reference.speed", speed)?;
-            if from[0] == s.goal[0] && from[1] == s.goal[1] {
+            if from[0] == s.goal[ix] && from[1] == s.goal[iy] {
                 return fail(
                     "reference.from",
                     format!(
                         "must differ from the goal position [{}, {}]: the line ends at the goal",
-                        s.goal[0], s.goal[1]
+                        s.goal[ix], s.goal[iy]
                     ),
                 );
             }
+            let m = &s.mpc;
             inside_all(
                 "reference.from",
-                &from,
+                from,
                 "mpc.state",
-                (&s.mpc.state_lower[..2], &s.mpc.state_upper[..2]),
+                (
+                    &[m.state_lower[ix], m.state_lower[iy]],
+                    &[m.state_upper[ix], m.state_upper[iy]],
+                ),
                 None,
             )?;
             inside(
@@ -355,6 +514,7 @@ fn inside_all(
 /// MPC control bounds.
 fn placement(s: &Scenario) -> Check {
     let (m, e) = (&s.mpc, &s.estimator);
+    let heading = s.model_info().pose.and_then(|p| p.heading);
     for (field, x) in [("start", &s.start), ("goal", &s.goal)] {
         inside_all(
             field,
@@ -369,7 +529,7 @@ fn placement(s: &Scenario) -> Check {
             x,
             "estimator.state",
             (&e.state_lower, &e.state_upper),
-            Some(2),
+            heading,
         )?;
     }
     inside_all(
@@ -382,13 +542,18 @@ fn placement(s: &Scenario) -> Check {
 }
 
 fn obstacles(s: &Scenario) -> Check {
+    let pose = s.model_info().pose;
     for (k, o) in s.obstacles.iter().enumerate() {
         let base = format!("obstacles[{k}]");
         finite(&format!("{base}.x"), o.x)?;
         finite(&format!("{base}.y"), o.y)?;
         positive(&format!("{base}.diameter"), o.diameter)?;
         let clearance = o.clearance(s.robot_diameter);
-        for (field, p) in [("start", &s.start), ("goal", &s.goal)] {
+        let Some(pose) = pose else {
+            return fail(base, "obstacles need a model with a planar position");
+        };
+        for (field, x) in [("start", &s.start), ("goal", &s.goal)] {
+            let p = [x[pose.x], x[pose.y]];
             let distance = (p[0] - o.x).hypot(p[1] - o.y);
             if distance < clearance {
                 return fail(
@@ -410,9 +575,11 @@ fn obstacles(s: &Scenario) -> Check {
 pub(super) fn validate(s: &Scenario) -> Check {
     name(s)?;
     timing(s)?;
+    lengths(s)?;
     top_level(s)?;
     mpc(s)?;
     estimator(s)?;
+    sensors(s)?;
     noise(s)?;
     reference(s)?;
     placement(s)?;

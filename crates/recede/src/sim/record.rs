@@ -205,3 +205,38 @@ pub struct RunSummary {
     /// Steps where the estimator fell back to the model prediction.
     pub estimator_fallbacks: usize,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_seed_step_columns_are_the_seed_header() {
+        let names = RecordNames {
+            states: ["px", "py", "theta"].map(String::from).to_vec(),
+            angle_states: vec![false, false, true],
+            controls: ["v", "omega"].map(String::from).to_vec(),
+            outputs: ["range", "bearing"].map(String::from).to_vec(),
+            estimator: "mhe".into(),
+        };
+        assert_eq!(
+            names.step_columns().join(","),
+            "step,t,truth_px,truth_py,truth_theta,est_px,est_py,est_theta,ref_px,ref_py,\
+             ref_theta,range_clean,bearing_clean,range_meas,bearing_meas,v_cmd,omega_cmd,\
+             v_applied,omega_applied,mpc_status,mpc_iterations,mpc_fallback,mhe_status,\
+             mhe_iterations,mhe_fallback"
+        );
+    }
+
+    #[test]
+    fn distances_wrap_angles() {
+        let angles = [false, true];
+        let d = state_distance(
+            &[3.0, std::f64::consts::PI - 0.1],
+            &[0.0, -std::f64::consts::PI + 0.1],
+            &angles,
+        );
+        assert!((d - (9.0f64 + 0.04).sqrt()).abs() < 1e-12, "{d}");
+        assert_eq!(state_distance(&[1.0, 0.0], &[1.0, 0.0], &angles), 0.0);
+    }
+}
