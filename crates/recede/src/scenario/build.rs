@@ -79,14 +79,19 @@ fn bounds<const N: usize>(lower: &[f64], upper: &[f64]) -> Bounds<N> {
     Bounds::new(arr(lower), arr(upper))
 }
 
-/// The reference of `scenario` as a function of time.
+/// The reference of `scenario` as a function of time (no allocation per call).
 fn reference<const NX: usize, const NU: usize>(
     scenario: &Scenario,
 ) -> impl Fn(f64) -> ([f64; NX], [f64; NU]) + Send + 'static {
-    let s = scenario.clone();
+    let goal: [f64; NX] = arr(&scenario.goal);
+    let goal_control: [f64; NU] = arr(&scenario.goal_control);
+    let line = scenario.line_reference();
     move |t| {
-        let (x, u) = s.reference_at(t);
-        (arr(&x), arr(&u))
+        let (mut x, mut u) = (goal, goal_control);
+        if let Some(line) = &line {
+            line.at(t, &mut x, &mut u);
+        }
+        (x, u)
     }
 }
 

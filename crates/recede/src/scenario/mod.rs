@@ -257,6 +257,42 @@ impl Obstacle {
     }
 }
 
+/// A straight-line reference in the plane (see [`Scenario::reference_at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineReference {
+    /// Start `[px, py]` at time 0.
+    pub from: [f64; 2],
+    /// End `[px, py]` (the goal's position).
+    pub to: [f64; 2],
+    /// Speed along the line, m/s.
+    pub speed: f64,
+    /// Where the position and heading sit in the state.
+    pub pose: crate::model::PlanarPose,
+}
+
+impl LineReference {
+    /// Overwrites the goal `state` and goal `control` with the reference at time `t`, until
+    /// the line reaches its end (from then on they hold).
+    pub fn at(&self, t: f64, state: &mut [f64], control: &mut [f64]) {
+        let (dx, dy) = (self.to[0] - self.from[0], self.to[1] - self.from[1]);
+        let length = dx.hypot(dy);
+        let travelled = (self.speed * t).max(0.0);
+        if travelled >= length {
+            return;
+        }
+        let (ux, uy) = (dx / length, dy / length);
+        state[self.pose.x] = self.from[0] + travelled * ux;
+        state[self.pose.y] = self.from[1] + travelled * uy;
+        if let Some(h) = self.pose.heading {
+            state[h] = dy.atan2(dx);
+        }
+        control.fill(0.0);
+        if let Some(c) = control.first_mut() {
+            *c = self.speed;
+        }
+    }
+}
+
 impl Scenario {
     /// Parses a scenario from TOML text and validates it.
     pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
@@ -380,34 +416,30 @@ impl Scenario {
     /// the other states hold their goal values, the first control is the speed and the
     /// others are zero.
     pub fn reference_at(&self, t: f64) -> (Vec<f64>, Vec<f64>) {
-        let hold = (self.goal.clone(), self.goal_control.clone());
+        let mut state = self.goal.clone();
+        let mut control = self.goal_control.clone();
+        if let Some(line) = self.line_reference() {
+            line.at(t, &mut state, &mut control);
+        }
+        (state, control)
+    }
+
+    /// The line reference, when `reference.kind = "line"` (see [`Scenario::reference_at`]).
+    pub fn line_reference(&self) -> Option<LineReference> {
         let (ReferenceKind::Line, Some(from), Some(speed), Some(pose)) = (
             self.reference.kind,
             self.reference.from.as_deref(),
             self.reference.speed,
             self.model.info().pose,
         ) else {
-            return hold;
+            return None;
         };
-        let (gx, gy) = (self.goal[pose.x], self.goal[pose.y]);
-        let (dx, dy) = (gx - from[0], gy - from[1]);
-        let length = dx.hypot(dy);
-        let travelled = (speed * t).max(0.0);
-        if travelled >= length {
-            return hold;
-        }
-        let (ux, uy) = (dx / length, dy / length);
-        let mut state = self.goal.clone();
-        state[pose.x] = from[0] + travelled * ux;
-        state[pose.y] = from[1] + travelled * uy;
-        if let Some(h) = pose.heading {
-            state[h] = dy.atan2(dx);
-        }
-        let mut control = vec![0.0; self.goal_control.len()];
-        if let Some(c) = control.first_mut() {
-            *c = speed;
-        }
-        (state, control)
+        Some(LineReference {
+            from: [from[0], from[1]],
+            to: [self.goal[pose.x], self.goal[pose.y]],
+            speed,
+            pose,
+        })
     }
 
     /// The diagonal of the MHE measurement weight `V`, one entry per measurement output,
