@@ -137,15 +137,14 @@ where
     /// The number of measurements in the window (`M + 1`, or 0 before the first
     /// [`EstimationOcp::set_window`]).
     pub fn measurement_count(&self) -> usize {
-        if self.ny == 0 {
-            if self.measurements.is_empty() && self.controls.is_empty() {
+        self.measurements.len().checked_div(self.ny).unwrap_or({
+            // A sensor without outputs: the window's length is the controls'.
+            if self.controls.is_empty() {
                 0
             } else {
                 self.controls.len() + 1
             }
-        } else {
-            self.measurements.len() / self.ny
-        }
+        })
     }
 
     /// The commanded controls of the window.
