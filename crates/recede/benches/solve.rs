@@ -33,7 +33,7 @@ fn seed_run() -> (Scenario, recede::sim::RunOutput) {
 fn build_mpc(
     s: &Scenario,
     settings: SolverSettings,
-) -> Result<recede::mpc::Mpc<Unicycle, 3, 2>, recede::solver::SettingsError> {
+) -> Result<recede::mpc::SeedMpc, recede::solver::SettingsError> {
     build_mpc_for(Unicycle, s, settings)
 }
 

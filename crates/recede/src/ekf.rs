@@ -58,6 +58,9 @@ use crate::model::{
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::DualSVec64;
 
+/// The seed's EKF: the unicycle seen by the range-bearing sensor at the origin.
+pub type SeedEkf = Ekf<crate::model::Unicycle, crate::model::RangeBearing, 3, 2>;
+
 /// Why an EKF step was refused; the filter is left unchanged.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EkfError {

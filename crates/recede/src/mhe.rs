@@ -12,6 +12,9 @@ use crate::ocp::{EstimationOcp, ProblemDataError};
 use crate::solver::{SettingsError, SolveInfo, Solver, SolverSettings};
 use std::collections::VecDeque;
 
+/// The seed's MHE: the unicycle seen by the range-bearing sensor at the origin.
+pub type SeedMhe = Mhe<crate::model::Unicycle, crate::model::RangeBearing, 3, 2>;
+
 /// The outcome of one estimator solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MheStep<const NX: usize> {

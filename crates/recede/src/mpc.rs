@@ -1,4 +1,5 @@
-//! The MPC controller: a [`TrackingOcp`] and a [`Solver`] used step by step.
+//! The MPC controller: a receding-horizon problem ([`RecedingProblem`], e.g. the built-in
+//! [`TrackingOcp`], or an [`Ocp`] of one's own) and a [`Solver`] used step by step.
 //!
 //! Each [`Mpc::step`] sets the current state, warm-starts from the previous plan shifted
 //! by one sample, solves, and returns the first control. When a solve does not converge,
@@ -24,9 +25,49 @@
 //! assert!((x[0] - 1.0).abs() < 0.2 && (x[1] - 1.0).abs() < 0.2);
 //! ```
 
-use crate::model::Dynamics;
-use crate::ocp::{Ocp, TrackingOcp};
+use crate::model::{Dynamics, Unicycle};
+use crate::ocp::{Ocp, ProblemDataError, TrackingOcp};
 use crate::solver::{Iterate, SettingsError, SolveInfo, Solver, SolverSettings};
+
+/// What the controller needs from a problem beyond [`Ocp`]: a new first state before every
+/// solve, and a reference per stage. Implement it for an [`Ocp`] of your own to get the
+/// controller's warm start and fallback.
+pub trait RecedingProblem<const NX: usize, const NU: usize>: Ocp<NX, NU> {
+    /// Fixes the first state `x_0` of the next solve.
+    fn set_initial_state(&mut self, x: [f64; NX]);
+
+    /// Sets the reference of stage `k <= N`: state `x` and control `u` (ignored at
+    /// `k = N`). A problem without a reference may accept and ignore it.
+    fn set_reference(
+        &mut self,
+        k: usize,
+        x: [f64; NX],
+        u: [f64; NU],
+    ) -> Result<(), ProblemDataError>;
+}
+
+impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> RecedingProblem<NX, NU>
+    for TrackingOcp<M, NX, NU>
+{
+    fn set_initial_state(&mut self, x: [f64; NX]) {
+        self.initial_state = x;
+    }
+
+    fn set_reference(
+        &mut self,
+        k: usize,
+        x: [f64; NX],
+        u: [f64; NU],
+    ) -> Result<(), ProblemDataError> {
+        self.set_reference_at(k, x, u)
+    }
+}
+
+/// The MPC over the built-in tracking problem of model `M`.
+pub type TrackingMpc<M, const NX: usize, const NU: usize> = Mpc<TrackingOcp<M, NX, NU>, NX, NU>;
+
+/// The seed's MPC: the unicycle's tracking problem.
+pub type SeedMpc = TrackingMpc<Unicycle, 3, 2>;
 
 /// The outcome of one controller step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,10 +80,10 @@ pub struct MpcStep<const NU: usize> {
     pub fallback: bool,
 }
 
-/// A receding-horizon controller over a [`TrackingOcp`].
+/// A receding-horizon controller over a problem `P` (a [`RecedingProblem`]).
 #[derive(Debug, Clone)]
-pub struct Mpc<M, const NX: usize, const NU: usize> {
-    problem: TrackingOcp<M, NX, NU>,
+pub struct Mpc<P, const NX: usize, const NU: usize> {
+    problem: P,
     solver: Solver<NX, NU>,
     /// The last converged plan, and how many steps ago it was computed.
     last_good: Iterate<NX, NU>,
@@ -51,12 +92,9 @@ pub struct Mpc<M, const NX: usize, const NU: usize> {
     started: bool,
 }
 
-impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Mpc<M, NX, NU> {
+impl<P: RecedingProblem<NX, NU>, const NX: usize, const NU: usize> Mpc<P, NX, NU> {
     /// A controller for `problem`, with its solver workspace allocated once.
-    pub fn new(
-        problem: TrackingOcp<M, NX, NU>,
-        settings: SolverSettings,
-    ) -> Result<Self, SettingsError> {
+    pub fn new(problem: P, settings: SolverSettings) -> Result<Self, SettingsError> {
         let solver = Solver::new(problem.horizon(), problem.num_path_constraints(), settings)?;
         let last_good = solver.iterate().clone();
         Ok(Self {
@@ -70,14 +108,25 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Mpc<M, NX, NU> {
     }
 
     /// The problem (weights, bounds, reference).
-    pub fn problem(&self) -> &TrackingOcp<M, NX, NU> {
+    pub fn problem(&self) -> &P {
         &self.problem
     }
 
-    /// Mutable access to the problem, to update the reference or weights between steps.
-    /// The horizon and the number of obstacles must not change.
-    pub fn problem_mut(&mut self) -> &mut TrackingOcp<M, NX, NU> {
+    /// Mutable access to the problem, to update weights or bounds between steps. The
+    /// horizon and the number of path constraints must not change.
+    pub fn problem_mut(&mut self) -> &mut P {
         &mut self.problem
+    }
+
+    /// Sets the reference of stage `k <= N` for the next step (see
+    /// [`RecedingProblem::set_reference`]).
+    pub fn set_reference(
+        &mut self,
+        k: usize,
+        x: [f64; NX],
+        u: [f64; NU],
+    ) -> Result<(), ProblemDataError> {
+        self.problem.set_reference(k, x, u)
     }
 
     /// The solver (settings and the current primal-dual point).
@@ -93,7 +142,7 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Mpc<M, NX, NU> {
 
     /// Plans from state `x` and returns the control to apply now.
     pub fn step(&mut self, x: [f64; NX]) -> MpcStep<NU> {
-        self.problem.initial_state = x;
+        self.problem.set_initial_state(x);
         if self.started {
             self.solver.iterate_mut().shift(None);
         } else {

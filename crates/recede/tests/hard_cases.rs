@@ -67,11 +67,13 @@ fn the_solver_reports_non_finite_data_as_a_status() {
         );
 
         let mut ocp = seed_mpc(10, [0.0, 0.0, 0.0]);
-        ocp.state_ref[4] = [bad, 3.5, 0.0];
+        ocp.set_reference_at(4, [bad, 3.5, 0.0], [0.0, 0.0])
+            .unwrap();
         assert_eq!(solve_mpc(&ocp).0, SolveStatus::NonFinite, "reference {bad}");
 
         let mut ocp = seed_mpc(10, [0.0, 0.0, 0.0]);
-        ocp.control_ref[2] = [0.0, bad];
+        let x2 = ocp.state_ref()[2];
+        ocp.set_reference_at(2, x2, [0.0, bad]).unwrap();
         assert_eq!(
             solve_mpc(&ocp).0,
             SolveStatus::NonFinite,
@@ -303,4 +305,99 @@ fn a_goal_behind_the_sensor_is_reached() {
         );
         assert!(out.final_truth[0] < -1.9, "{}", describe(&out));
     }
+}
+
+#[test]
+fn reference_setters_refuse_wrong_sizes_instead_of_breaking_the_solver() {
+    let mut ocp = seed_mpc(10, [0.0, 0.0, 0.0]);
+    let err = ocp.set_control_ref(&[[0.0, 0.0]; 11]).unwrap_err();
+    assert_eq!(err.to_string(), "control_ref: expected 10 entries, got 11");
+    let err = ocp.set_state_ref(&[[0.0; 3]; 10]).unwrap_err();
+    assert_eq!(err.to_string(), "state_ref: expected 11 entries, got 10");
+    let err = ocp.set_reference_at(11, [0.0; 3], [0.0; 2]).unwrap_err();
+    assert_eq!(err.to_string(), "stage 11 is beyond the horizon N = 10");
+    // The last stage has no control: its control reference is ignored.
+    ocp.set_reference_at(10, [1.0, 1.0, 0.0], [9.0, 9.0])
+        .unwrap();
+    assert_eq!(ocp.state_ref()[10], [1.0, 1.0, 0.0]);
+    assert!(ocp.control_ref().iter().all(|u| *u == [0.0, 0.0]));
+    // The problem still solves.
+    assert_eq!(solve_mpc(&ocp).0, SolveStatus::Converged);
+}
+
+/// A problem of one's own, given to the controller through `RecedingProblem`: it keeps the
+/// warm start (fewer iterations after the first step) like the built-in one.
+#[test]
+fn a_users_own_problem_gets_the_controllers_warm_start() {
+    use recede::mpc::RecedingProblem;
+    use recede::ocp::{Bounds, Ocp, ProblemDataError};
+
+    /// Drive a double integrator to a reference position, with bounded force.
+    struct Park {
+        x0: [f64; 2],
+        target: f64,
+    }
+    impl Ocp<2, 1> for Park {
+        fn horizon(&self) -> usize {
+            20
+        }
+        fn fixed_initial_state(&self) -> Option<[f64; 2]> {
+            Some(self.x0)
+        }
+        fn dynamics<S: recede::model::Scalar>(&self, _k: usize, x: &[S; 2], u: &[S; 1]) -> [S; 2] {
+            [x[0] + x[1] * 0.1, x[1] + u[0] * 0.1]
+        }
+        fn stage_cost<S: recede::model::Scalar>(&self, _k: usize, x: &[S; 2], u: &[S; 1]) -> S {
+            let e = x[0] - self.target;
+            e * e + x[1] * x[1] * 0.1 + u[0] * u[0] * 0.01
+        }
+        fn terminal_cost<S: recede::model::Scalar>(&self, x: &[S; 2]) -> S {
+            let e = x[0] - self.target;
+            e * e * 10.0 + x[1] * x[1]
+        }
+        fn state_bounds(&self, _k: usize) -> Bounds<2> {
+            Bounds::free()
+        }
+        fn control_bounds(&self, _k: usize) -> Bounds<1> {
+            Bounds::new([-1.0], [1.0])
+        }
+    }
+    impl RecedingProblem<2, 1> for Park {
+        fn set_initial_state(&mut self, x: [f64; 2]) {
+            self.x0 = x;
+        }
+        fn set_reference(
+            &mut self,
+            _k: usize,
+            x: [f64; 2],
+            _u: [f64; 1],
+        ) -> Result<(), ProblemDataError> {
+            self.target = x[0];
+            Ok(())
+        }
+    }
+    let mut mpc = Mpc::new(
+        Park {
+            x0: [0.0, 0.0],
+            target: 0.0,
+        },
+        SolverSettings::default(),
+    )
+    .unwrap();
+    mpc.set_reference(0, [1.0, 0.0], [0.0]).unwrap();
+    let mut x = [0.0, 0.0];
+    let mut iterations = Vec::new();
+    for _ in 0..60 {
+        let out = mpc.step(x);
+        assert!(!out.fallback);
+        assert!(out.control[0].abs() <= 1.0 + 1e-8);
+        iterations.push(out.info.iterations);
+        x = [x[0] + x[1] * 0.1, x[1] + out.control[0] * 0.1];
+    }
+    assert!((x[0] - 1.0).abs() < 0.02, "{x:?}");
+    let later = iterations[1..].iter().copied().max().unwrap();
+    assert!(
+        later <= iterations[0],
+        "warm starts take no more than the cold start: {iterations:?}"
+    );
 }

@@ -169,8 +169,8 @@ fn tracking(case: &Case) -> TrackingOcp<Unicycle, 3, 2> {
         case.q.unwrap(),
         case.r.unwrap(),
     );
-    ocp.state_ref = x_ref;
-    ocp.control_ref = u_ref;
+    ocp.set_state_ref(&x_ref).unwrap();
+    ocp.set_control_ref(&u_ref).unwrap();
     ocp.terminal_weight = case.q_terminal.unwrap_or([0.0; 3]);
     ocp.initial_state = case.x0.unwrap();
     ocp.state_bounds = bounds(&case.state_lower, &case.state_upper);

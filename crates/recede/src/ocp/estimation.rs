@@ -19,6 +19,14 @@ pub enum ProblemDataError {
         /// The entries it has.
         got: usize,
     },
+    /// A stage index beyond the horizon.
+    #[error("stage {stage} is beyond the horizon N = {horizon}")]
+    Stage {
+        /// The stage asked for.
+        stage: usize,
+        /// The horizon.
+        horizon: usize,
+    },
 }
 
 fn check_len(name: &'static str, expected: usize, got: usize) -> Result<(), ProblemDataError> {

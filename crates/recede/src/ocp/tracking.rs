@@ -1,4 +1,6 @@
-use super::{weighted_sq, Bounds, CircleObstacle, CostDerivatives, Ocp, StageHessian};
+use super::{
+    weighted_sq, Bounds, CircleObstacle, CostDerivatives, Ocp, ProblemDataError, StageHessian,
+};
 use crate::model::{wrap_angle, Discretized, Dynamics, Scalar};
 use nalgebra::SMatrix;
 
@@ -8,7 +10,8 @@ use nalgebra::SMatrix;
 /// discretised dynamics, `x_0 = xhat`, box bounds and optional round obstacles. The
 /// weights are diagonal; the residual of an angle state is wrapped to (-pi, pi].
 /// Everything that changes between solves (first state, reference) is a public field or a
-/// setter and is updated in place.
+/// setter and is updated in place. The references are sized by the horizon, so they are
+/// changed only through setters that check their length.
 #[derive(Debug, Clone)]
 pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
     /// The discretised model.
@@ -16,9 +19,9 @@ pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
     /// The fixed first state `xhat`.
     pub initial_state: [f64; NX],
     /// State reference per stage, `N + 1` entries.
-    pub state_ref: Vec<[f64; NX]>,
+    state_ref: Vec<[f64; NX]>,
     /// Control reference per stage, `N` entries.
-    pub control_ref: Vec<[f64; NU]>,
+    control_ref: Vec<[f64; NU]>,
     /// Diagonal of the state weight Q.
     pub state_weight: [f64; NX],
     /// Diagonal of the control weight R.
@@ -59,6 +62,65 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> TrackingOcp<M, NX, N
             obstacles: Vec::new(),
             angles,
         }
+    }
+
+    /// The state reference, one per stage `0..=N`.
+    pub fn state_ref(&self) -> &[[f64; NX]] {
+        &self.state_ref
+    }
+
+    /// The control reference, one per stage `0..N`.
+    pub fn control_ref(&self) -> &[[f64; NU]] {
+        &self.control_ref
+    }
+
+    /// Replaces the state reference: exactly `N + 1` entries.
+    pub fn set_state_ref(&mut self, refs: &[[f64; NX]]) -> Result<(), ProblemDataError> {
+        let expected = self.state_ref.len();
+        if refs.len() != expected {
+            return Err(ProblemDataError::Length {
+                name: "state_ref",
+                expected,
+                got: refs.len(),
+            });
+        }
+        self.state_ref.copy_from_slice(refs);
+        Ok(())
+    }
+
+    /// Replaces the control reference: exactly `N` entries.
+    pub fn set_control_ref(&mut self, refs: &[[f64; NU]]) -> Result<(), ProblemDataError> {
+        let expected = self.control_ref.len();
+        if refs.len() != expected {
+            return Err(ProblemDataError::Length {
+                name: "control_ref",
+                expected,
+                got: refs.len(),
+            });
+        }
+        self.control_ref.copy_from_slice(refs);
+        Ok(())
+    }
+
+    /// Sets the reference of stage `k <= N` (the control `u` is ignored at `k = N`).
+    pub fn set_reference_at(
+        &mut self,
+        k: usize,
+        x: [f64; NX],
+        u: [f64; NU],
+    ) -> Result<(), ProblemDataError> {
+        let n = self.control_ref.len();
+        if k > n {
+            return Err(ProblemDataError::Stage {
+                stage: k,
+                horizon: n,
+            });
+        }
+        self.state_ref[k] = x;
+        if k < n {
+            self.control_ref[k] = u;
+        }
+        Ok(())
     }
 
     /// Sets a constant goal at every stage.

@@ -11,7 +11,7 @@ use crate::mhe::Mhe;
 use crate::model::{
     Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite, Unicycle,
 };
-use crate::mpc::Mpc;
+use crate::mpc::{Mpc, RecedingProblem, TrackingMpc};
 use crate::noise::NoiseSource;
 use crate::ocp::{Bounds, TrackingOcp};
 use crate::sim::{ClosedLoop, LoopConfig, LoopSettings, RunRecord, SimError, Simulation};
@@ -100,7 +100,7 @@ pub fn mpc<M, const NX: usize, const NU: usize>(
     model: M,
     s: &Scenario,
     settings: SolverSettings,
-) -> Result<Mpc<M, NX, NU>, SettingsError>
+) -> Result<TrackingMpc<M, NX, NU>, SettingsError>
 where
     M: Dynamics<NX, NU>,
 {
@@ -119,11 +119,10 @@ where
     ocp.control_bounds = bounds(&m.control_lower, &m.control_upper);
     ocp.obstacles = s.obstacle_constraints();
     let r = reference::<NX, NU>(s);
-    for (k, x) in ocp.state_ref.iter_mut().enumerate() {
-        *x = r(k as f64 * s.dt).0;
-    }
-    for (k, u) in ocp.control_ref.iter_mut().enumerate() {
-        *u = r(k as f64 * s.dt).1;
+    for k in 0..=m.horizon {
+        let (x, u) = r(k as f64 * s.dt);
+        // Stages 0..=N all exist: this cannot fail.
+        let _ = ocp.set_reference_at(k, x, u);
     }
     Mpc::new(ocp, settings)
 }
@@ -243,7 +242,10 @@ pub trait Planner: Send {
     fn plan(&mut self, x: &[f64]) -> Plan;
 }
 
-impl<M: Dynamics<NX, NU> + Send, const NX: usize, const NU: usize> Planner for Mpc<M, NX, NU> {
+impl<P, const NX: usize, const NU: usize> Planner for Mpc<P, NX, NU>
+where
+    P: RecedingProblem<NX, NU> + Send,
+{
     fn plan(&mut self, x: &[f64]) -> Plan {
         let step = self.step(arr(x));
         Plan {

@@ -8,8 +8,9 @@ use super::record::{
 use super::{SimError, Simulation};
 use crate::estimator::{Estimator, EstimatorStep, Outcome};
 use crate::model::{Discretized, Dynamics, Measurement};
-use crate::mpc::Mpc;
+use crate::mpc::{Mpc, RecedingProblem};
 use crate::noise::{NoiseChannels, NoiseError, NoiseSource};
+use crate::ocp::TrackingOcp;
 
 /// The state and control reference `(x_ref, u_ref)` at an absolute time (s).
 pub type Reference<const NX: usize, const NU: usize> =
@@ -34,15 +35,16 @@ pub struct LoopConfig<const NX: usize> {
     pub known_steps: usize,
 }
 
-/// Everything a closed-loop run is made of, for a model with `NX` states and `NU` controls
-/// and a sensor `H`: built by `scenario::build`, or by hand for a model of one's own.
-pub struct ClosedLoop<M, H, const NX: usize, const NU: usize> {
+/// Everything a closed-loop run is made of, for a model with `NX` states and `NU` controls,
+/// a sensor `H` and a controller problem `P` (the built-in tracking problem by default):
+/// built by `scenario::build`, or by hand for a model of one's own.
+pub struct ClosedLoop<M, H, const NX: usize, const NU: usize, P = TrackingOcp<M, NX, NU>> {
     /// The simulated robot (the ground truth's dynamics).
     pub plant: Discretized<M>,
     /// The simulated sensors ([`Measurement::simulate_into`]).
     pub sensor: H,
     /// The controller.
-    pub controller: Mpc<M, NX, NU>,
+    pub controller: Mpc<P, NX, NU>,
     /// The estimator.
     pub estimator: Box<dyn Estimator<NX, NU> + Send>,
     /// What the controller tracks.
@@ -51,10 +53,11 @@ pub struct ClosedLoop<M, H, const NX: usize, const NU: usize> {
     pub config: LoopConfig<NX>,
 }
 
-impl<M, H, const NX: usize, const NU: usize> ClosedLoop<M, H, NX, NU>
+impl<M, H, const NX: usize, const NU: usize, P> ClosedLoop<M, H, NX, NU, P>
 where
     M: Dynamics<NX, NU> + Clone + Send,
     H: Measurement<NX> + Send,
+    P: RecedingProblem<NX, NU> + Send,
 {
     /// The names of the record's vectors.
     pub fn names(&self) -> RecordNames {
@@ -75,12 +78,10 @@ where
 
     fn set_reference(&mut self, t: f64) {
         let dt = self.config.dt;
-        let ocp = self.controller.problem_mut();
-        for (k, r) in ocp.state_ref.iter_mut().enumerate() {
-            *r = (self.reference)(t + k as f64 * dt).0;
-        }
-        for (k, r) in ocp.control_ref.iter_mut().enumerate() {
-            *r = (self.reference)(t + k as f64 * dt).1;
+        for k in 0..=self.controller.problem().horizon() {
+            let (x, u) = (self.reference)(t + k as f64 * dt);
+            // Stages 0..=N all exist: this cannot fail.
+            let _ = self.controller.set_reference(k, x, u);
         }
     }
 
@@ -195,10 +196,11 @@ where
     }
 }
 
-impl<M, H, const NX: usize, const NU: usize> Simulation for ClosedLoop<M, H, NX, NU>
+impl<M, H, const NX: usize, const NU: usize, P> Simulation for ClosedLoop<M, H, NX, NU, P>
 where
     M: Dynamics<NX, NU> + Clone + Send,
     H: Measurement<NX> + Send,
+    P: RecedingProblem<NX, NU> + Send,
 {
     fn names(&self) -> RecordNames {
         ClosedLoop::names(self)
