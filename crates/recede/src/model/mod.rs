@@ -21,14 +21,19 @@
 //! ```
 
 mod angle;
+mod bicycle;
 mod discrete;
+pub mod equations;
 mod sensors;
 mod unicycle;
+mod unicycle_dynamic;
 
 pub use angle::wrap_angle;
+pub use bicycle::Bicycle;
 pub use discrete::{Discretized, Integrator, StepDerivatives};
 pub use sensors::{Heading, PositionFix, RangeBearing, Sensor, SensorSuite};
 pub use unicycle::Unicycle;
+pub use unicycle_dynamic::UnicycleDynamic;
 
 use nalgebra::{SMatrix, SVector};
 use num_dual::DualNum;
