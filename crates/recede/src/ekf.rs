@@ -8,7 +8,8 @@
 //! - **predict** with the commanded control `u`:
 //!   `x <- F(x, u)`, `P <- A P A' + B diag(actuator_std^2) B'` where `A = dF/dx` and
 //!   `B = dF/du`: the actuator noise, added to the commanded control, enters through the
-//!   control Jacobian;
+//!   control Jacobian; an additive process-noise covariance `Q` on the state
+//!   ([`ExtendedKalman::set_process_noise`], zero by default) is added as well;
 //! - **update** with a measurement `y`: the innovation `e = y - h(x)` (angle outputs, see
 //!   [`Measurement::angle_outputs`], wrapped to (-pi, pi]), `S = H P H' + R` with
 //!   `R = diag(sensor_std^2)`, the gain `K = P H' S^-1`, `x <- x + K e`, and the covariance in
@@ -20,6 +21,9 @@
 //! The state is not wrapped: an angle state keeps the value the model propagates, like the
 //! ground truth of the simulation. Trouble (a non-finite number, an innovation covariance that
 //! is not positive definite) is an [`EkfError`] and leaves the filter as it was.
+//!
+//! The filter takes any discrete model ([`StepModel`]): [`Ekf`] names the common case of
+//! continuous dynamics discretised ([`Discretized`]), [`ExtendedKalman`] the general one.
 //!
 //! On a linear model the filter is the Kalman filter:
 //!
@@ -53,7 +57,8 @@
 //! ```
 
 use crate::model::{
-    angle_outputs, informative, measure, wrap_angle, Discretized, Dynamics, Measurement,
+    angle_outputs, informative, measure, step_jacobians, wrap_angle, Discretized, Measurement,
+    StepModel,
 };
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use num_dual::DualSVec64;
@@ -101,15 +106,16 @@ pub struct EkfUpdate {
     pub used: Vec<bool>,
 }
 
-/// An extended Kalman filter for a discretised model with `NX` states and `NU` controls
+/// An extended Kalman filter for a discrete model `F` with `NX` states and `NU` controls
 /// and a sensor with `NY` outputs (known at run time).
 #[derive(Debug, Clone)]
-pub struct Ekf<M, H, const NX: usize, const NU: usize> {
-    model: Discretized<M>,
+pub struct ExtendedKalman<F, H, const NX: usize, const NU: usize> {
+    model: F,
     sensor: H,
     x: [f64; NX],
     p: SMatrix<f64, NX, NX>,
     actuator_var: [f64; NU],
+    process_noise: SMatrix<f64, NX, NX>,
     sensor_var: Vec<f64>,
     output_angles: Vec<bool>,
 }
@@ -127,16 +133,19 @@ fn all_finite<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> bool {
     m.iter().all(|v| v.is_finite())
 }
 
-impl<M, H, const NX: usize, const NU: usize> Ekf<M, H, NX, NU>
+/// The EKF over continuous dynamics `M` discretised.
+pub type Ekf<M, H, const NX: usize, const NU: usize> = ExtendedKalman<Discretized<M>, H, NX, NU>;
+
+impl<F, H, const NX: usize, const NU: usize> ExtendedKalman<F, H, NX, NU>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
     H: Measurement<NX>,
 {
     /// A filter starting at `x0` with the diagonal covariance `prior_variance`, with
     /// actuator noise of standard deviation `actuator_std` on each control and sensor noise
     /// of standard deviation `sensor_std` on each output (all finite and `>= 0`).
     pub fn new(
-        model: Discretized<M>,
+        model: F,
         sensor: H,
         x0: [f64; NX],
         prior_variance: [f64; NX],
@@ -173,6 +182,7 @@ where
             x: x0,
             p: SMatrix::from_diagonal(&SVector::from(prior_variance)),
             actuator_var,
+            process_noise: SMatrix::zeros(),
             sensor_var,
             output_angles,
         })
@@ -188,9 +198,38 @@ where
         &self.p
     }
 
-    /// The discretised model.
-    pub fn model(&self) -> &Discretized<M> {
+    /// The discrete model.
+    pub fn model(&self) -> &F {
         &self.model
+    }
+
+    /// The additive process-noise covariance `Q` on the state (zero unless set).
+    pub fn process_noise(&self) -> &SMatrix<f64, NX, NX> {
+        &self.process_noise
+    }
+
+    /// Sets the additive process-noise covariance `Q` (`x+ = F(x, u) + w`, `w ~ N(0, Q)`),
+    /// added at every prediction beside the actuator noise. It must be finite, symmetric
+    /// and positive semidefinite; otherwise it is refused and the filter is unchanged.
+    pub fn set_process_noise(&mut self, q: SMatrix<f64, NX, NX>) -> Result<(), EkfError> {
+        if !all_finite(&q) {
+            return Err(EkfError::NonFinite("process noise"));
+        }
+        let sym = (q + q.transpose()) * 0.5;
+        let scale = q.amax().max(f64::MIN_POSITIVE);
+        let asym = (q - q.transpose()).amax();
+        let min_eig = DMatrix::<f64>::from_iterator(NX, NX, sym.iter().copied())
+            .symmetric_eigenvalues()
+            .min();
+        if asym > 1e-12 * scale || min_eig < -1e-12 * scale {
+            return Err(EkfError::InvalidNoise {
+                name: "process_noise",
+                index: 0,
+                value: if asym > 1e-12 * scale { asym } else { min_eig },
+            });
+        }
+        self.process_noise = sym;
+        Ok(())
     }
 
     /// The sensor model.
@@ -223,34 +262,14 @@ where
         Ok(())
     }
 
-    /// The state Jacobian `A = dF/dx` and control Jacobian `B = dF/du` of the discretised
+    /// The state Jacobian `A = dF/dx` and control Jacobian `B = dF/du` of the discrete
     /// model at `(x, u)`, and `F(x, u)` itself.
     pub fn model_jacobians(
         &self,
         x: &[f64; NX],
         u: &[f64; NU],
     ) -> ([f64; NX], SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
-        let xd: [DualSVec64<NX>; NX] =
-            std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
-        let ud: [DualSVec64<NX>; NU] = std::array::from_fn(|i| DualSVec64::<NX>::from_re(u[i]));
-        let fx = self.model.step(&xd, &ud);
-        let mut a = SMatrix::<f64, NX, NX>::zeros();
-        let mut next = [0.0; NX];
-        for (i, fi) in fx.iter().enumerate() {
-            next[i] = fi.re;
-            let row: SVector<f64, NX> = fi.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
-            a.set_row(i, &row.transpose());
-        }
-        let xc: [DualSVec64<NU>; NX] = std::array::from_fn(|i| DualSVec64::<NU>::from_re(x[i]));
-        let uc: [DualSVec64<NU>; NU] =
-            std::array::from_fn(|i| DualSVec64::<NU>::from_re(u[i]).derivative(i));
-        let fu = self.model.step(&xc, &uc);
-        let mut b = SMatrix::<f64, NX, NU>::zeros();
-        for (i, fi) in fu.iter().enumerate() {
-            let row: SVector<f64, NU> = fi.eps.unwrap_generic(nalgebra::Const::<NU>, nalgebra::U1);
-            b.set_row(i, &row.transpose());
-        }
-        (next, a, b)
+        step_jacobians(&self.model, x, u)
     }
 
     /// The measurement `h(x)` and its Jacobian `dh/dx` (`NY` rows).
@@ -271,7 +290,7 @@ where
     }
 
     /// The time update with the commanded control `u`:
-    /// `x <- F(x, u)`, `P <- A P A' + B diag(actuator_std^2) B'`.
+    /// `x <- F(x, u)`, `P <- A P A' + B diag(actuator_std^2) B' + Q`.
     pub fn predict(&mut self, u: &[f64; NU]) -> Result<(), EkfError> {
         if u.iter().any(|v| !v.is_finite()) {
             return Err(EkfError::NonFinite("control"));
@@ -281,7 +300,7 @@ where
             return Err(EkfError::NonFinite("model prediction"));
         }
         let qu = SMatrix::<f64, NU, NU>::from_diagonal(&SVector::from(self.actuator_var));
-        let p = a * self.p * a.transpose() + b * qu * b.transpose();
+        let p = a * self.p * a.transpose() + b * qu * b.transpose() + self.process_noise;
         let p = (p + p.transpose()) * 0.5;
         if !all_finite(&p) {
             return Err(EkfError::NonFinite("predicted covariance"));

@@ -6,11 +6,46 @@
 //! ([`Mhe::set_prior`]) the first state carries an arrival cost whose mean is carried
 //! forward (the previous solution's estimate of the new first state) as the window slides.
 //! A solve that does not converge falls back to the model prediction from the last estimate.
+//!
+//! The arrival cost is an [`ArrivalCost`]: none, the seed's fixed diagonal weight (its mean
+//! carried forward), or a prior whose covariance is propagated at every slide by the EKF
+//! recursion along the MHE's own solution ([`ArrivalCost::Filtering`], the "filtering"
+//! update of Rao, Rawlings & Mayne 2003). The estimator is usable from the first
+//! measurement on: a window of zero controls is the prior plus that measurement.
 
-use crate::model::{Discretized, Dynamics, Measurement};
-use crate::ocp::{EstimationOcp, ProblemDataError};
+use crate::model::{Discretized, Measurement, StepModel};
+use crate::ocp::{filtering_step, spd_inverse, Arrival, MheProblem, ProblemDataError};
 use crate::solver::{SettingsError, SolveInfo, Solver, SolverSettings};
+use nalgebra::SMatrix;
 use std::collections::VecDeque;
+
+/// The arrival cost of the window's first state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ArrivalCost<const NX: usize> {
+    /// No prior: the first state is free.
+    None,
+    /// The seed's: a fixed diagonal weight `|x_0 - mean|^2_diag(weight)`; as the window
+    /// slides the mean becomes the previous solution's estimate of the new first state and
+    /// the weight stays.
+    Fixed {
+        /// The initial mean.
+        mean: [f64; NX],
+        /// The diagonal of the weight.
+        weight: [f64; NX],
+    },
+    /// A dense prior `|x_0 - mean|^2_{P^-1}` with `P` propagated at every slide by the EKF
+    /// covariance recursion linearised at the MHE's own solution
+    /// ([`crate::ocp::filtering_step`]): the measurement of the state leaving the window is
+    /// absorbed, and the result predicted through the model with the process noise. The
+    /// mean is the previous solution's estimate of the new first state. Weights are read
+    /// as inverse covariances (see the weight convention in [`crate::ocp::MheProblem`]).
+    Filtering {
+        /// The initial mean.
+        mean: [f64; NX],
+        /// The initial covariance `P0` (symmetric positive definite).
+        covariance: SMatrix<f64, NX, NX>,
+    },
+}
 
 /// The outcome of one estimator solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,11 +58,14 @@ pub struct MheStep<const NX: usize> {
     pub fallback: bool,
 }
 
-/// A moving-horizon estimator.
+/// A moving-horizon estimator over any discrete model `F`, with `NV` process-noise inputs
+/// (`NV = NU`: through the controls; `NV = NX`: additive, see [`MheProblem`]).
 #[derive(Debug, Clone)]
-pub struct Mhe<M, H, const NX: usize, const NU: usize> {
-    problem: EstimationOcp<M, H, NX, NU>,
-    solver: Solver<NX, NU>,
+pub struct MovingHorizon<F, H, const NX: usize, const NU: usize, const NV: usize = NU> {
+    problem: MheProblem<F, H, NX, NU, NV>,
+    solver: Solver<NX, NV>,
+    /// The propagated arrival covariance `P` (the [`ArrivalCost::Filtering`] mode).
+    covariance: Option<SMatrix<f64, NX, NX>>,
     window: usize,
     /// The window's measurements, `NY` per stage, flat.
     measurements: VecDeque<f64>,
@@ -42,16 +80,19 @@ pub struct Mhe<M, H, const NX: usize, const NU: usize> {
     solved: bool,
 }
 
-impl<M, H, const NX: usize, const NU: usize> Mhe<M, H, NX, NU>
+/// The seed's MHE: continuous dynamics discretised, process noise through the controls.
+pub type Mhe<M, H, const NX: usize, const NU: usize> = MovingHorizon<Discretized<M>, H, NX, NU, NU>;
+
+impl<F, H, const NX: usize, const NU: usize, const NV: usize> MovingHorizon<F, H, NX, NU, NV>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
     H: Measurement<NX>,
 {
     /// An estimator with a window of `window` controls (`window + 1` measurements) over
     /// `problem` (model, sensor, weights and bounds; its window data is managed here),
     /// starting from the estimate `initial_estimate`.
     pub fn new(
-        problem: EstimationOcp<M, H, NX, NU>,
+        problem: MheProblem<F, H, NX, NU, NV>,
         window: usize,
         initial_estimate: [f64; NX],
         settings: SolverSettings,
@@ -61,6 +102,7 @@ where
         Ok(Self {
             problem,
             solver,
+            covariance: None,
             window,
             measurements: VecDeque::with_capacity((window + 2) * ny),
             masks: VecDeque::with_capacity((window + 2) * ny),
@@ -72,18 +114,53 @@ where
         })
     }
 
-    /// Enables the arrival cost `|x_0 - mean|_P^2` with diagonal weight `weight`.
+    /// Enables the seed's arrival cost `|x_0 - mean|_P^2` with diagonal weight `weight`
+    /// (the same as [`ArrivalCost::Fixed`]).
     pub fn set_prior(&mut self, mean: [f64; NX], weight: [f64; NX]) {
         self.problem.arrival = Some((mean, weight));
+        self.problem.arrival_dense = None;
+        self.covariance = None;
+    }
+
+    /// Sets the arrival cost; a [`ArrivalCost::Filtering`] covariance that is not symmetric
+    /// positive definite is refused (the setting is left unchanged).
+    pub fn set_arrival_cost(&mut self, arrival: ArrivalCost<NX>) -> Result<(), ProblemDataError> {
+        match arrival {
+            ArrivalCost::None => {
+                self.problem.arrival = None;
+                self.problem.arrival_dense = None;
+                self.covariance = None;
+            }
+            ArrivalCost::Fixed { mean, weight } => self.set_prior(mean, weight),
+            ArrivalCost::Filtering { mean, covariance } => {
+                let a = Arrival::from_covariance(mean, &covariance).ok_or(
+                    ProblemDataError::Invalid {
+                        name: "prior_covariance",
+                        index: 0,
+                        value: f64::NAN,
+                        reason: "must be symmetric positive definite",
+                    },
+                )?;
+                self.problem.arrival = None;
+                self.problem.arrival_dense = Some(a);
+                self.covariance = Some((covariance + covariance.transpose()) * 0.5);
+            }
+        }
+        Ok(())
+    }
+
+    /// The arrival covariance `P` now in force (the [`ArrivalCost::Filtering`] mode).
+    pub fn arrival_covariance(&self) -> Option<&SMatrix<f64, NX, NX>> {
+        self.covariance.as_ref()
     }
 
     /// The problem, with the current window.
-    pub fn problem(&self) -> &EstimationOcp<M, H, NX, NU> {
+    pub fn problem(&self) -> &MheProblem<F, H, NX, NU, NV> {
         &self.problem
     }
 
-    /// The discretised model.
-    pub fn model(&self) -> &Discretized<M> {
+    /// The discrete model.
+    pub fn model(&self) -> &F {
         &self.problem.model
     }
 
@@ -152,18 +229,63 @@ where
         self.masks.extend(&self.flags);
     }
 
+    /// Carries the arrival cost forward over the `dropped` stages that left the window,
+    /// along the previous solution (still in the solver, with the previous window still in
+    /// the problem).
+    fn slide_arrival(&mut self) {
+        let it = self.solver.iterate();
+        let k = self.dropped.min(self.problem.controls().len());
+        if k == 0 {
+            return;
+        }
+        let mean = it.state(k);
+        if let Some((_, weight)) = self.problem.arrival {
+            self.problem.arrival = Some((mean, weight));
+        }
+        let Some(dense) = self.problem.arrival_dense else {
+            return;
+        };
+        let mut weight = dense.weight;
+        let mut covariance = self.covariance;
+        if covariance.is_some() {
+            for j in 0..k {
+                let (x, v) = (it.state(j), it.control(j));
+                let info = self.problem.measurement_information(j, &x);
+                let (a, q) = self.problem.transition_covariance(j, &x, &v);
+                let next = filtering_step(&weight, &info, &a, &q)
+                    .and_then(|p| spd_inverse(&p).map(|w| (p, w)));
+                match next {
+                    Some((p, w)) => {
+                        covariance = Some(p);
+                        weight = w;
+                    }
+                    // A singular step keeps the last weight: the prior stays usable.
+                    None => break,
+                }
+            }
+        }
+        self.covariance = covariance;
+        self.problem.arrival_dense = Some(Arrival { mean, weight });
+    }
+
+    /// The mean of the arrival cost in force, if any.
+    fn arrival_mean(&self) -> Option<[f64; NX]> {
+        match (&self.problem.arrival_dense, &self.problem.arrival) {
+            (Some(a), _) => Some(a.mean),
+            (None, Some((mean, _))) => Some(*mean),
+            (None, None) => None,
+        }
+    }
+
     /// Estimates the current state from the window. `guess` (one state per measurement)
     /// replaces the warm start; without it, the previous solution is shifted and extended
-    /// by the model, or on the first solve the model is rolled out from the estimate.
+    /// by the model, or on the first solve the model is rolled out from the prior mean (or
+    /// the estimate). A window of the first measurement alone is solved too (the prior
+    /// plus that measurement).
     pub fn solve(&mut self, guess: Option<&[[f64; NX]]>) -> MheStep<NX> {
         let n = self.controls.len();
         if self.solved && self.dropped > 0 {
-            // Carry the arrival cost forward: its new mean is the previous solution's
-            // estimate of the state that now opens the window.
-            if let Some((_, weight)) = self.problem.arrival {
-                let k = self.dropped.min(self.solver.iterate().horizon());
-                self.problem.arrival = Some((self.solver.iterate().state(k), weight));
-            }
+            self.slide_arrival();
         }
         self.problem
             .set_window(
@@ -172,41 +294,47 @@ where
                 self.controls.make_contiguous(),
             )
             .expect("the window is kept consistent by push");
-        let newest = self.controls.back().copied().unwrap_or([0.0; NU]);
-        let model = &self.problem.model;
+        let horizon = crate::ocp::Ocp::horizon(&self.problem);
+        let problem = &self.problem;
+        let newest = if n > 0 {
+            problem.nominal_input(n - 1)
+        } else {
+            [0.0; NV]
+        };
         let prediction = if n > 0 {
-            model.step(&self.estimate, &newest)
+            problem.predict(n - 1, &self.estimate, &newest)
         } else {
             self.estimate
         };
         let warm = self.solved && guess.is_none() && self.dropped <= 1;
+        let arrival_mean = self.arrival_mean();
         let it = self.solver.iterate_mut();
         if warm {
             if self.dropped == 1 {
                 it.shift(Some(newest));
             } else {
-                it.set_horizon(n);
+                it.set_horizon(horizon);
             }
             if n >= 1 {
                 // The new last stage: the model's prediction from the previous last state.
                 let x_prev = it.state(n - 1);
                 it.set_control(n - 1, newest);
-                it.set_state(n, model.step(&x_prev, &newest));
+                it.set_state(n, problem.predict(n - 1, &x_prev, &newest));
             }
         } else {
-            it.set_horizon(n);
-            match (guess, self.problem.arrival) {
+            it.set_horizon(horizon);
+            match (guess, arrival_mean) {
                 (Some(g), _) => {
                     for (k, x) in g.iter().take(n + 1).enumerate() {
                         it.set_state(k, *x);
                     }
                 }
-                (None, Some((mean, _))) => {
-                    // Roll the model forward from the prior with the commanded controls.
+                (None, Some(mean)) => {
+                    // Roll the model forward from the prior with the nominal inputs.
                     let mut x = mean;
                     it.set_state(0, x);
-                    for (k, u) in self.controls.iter().enumerate() {
-                        x = model.step(&x, u);
+                    for k in 0..n {
+                        x = problem.predict(k, &x, &problem.nominal_input(k));
                         it.set_state(k + 1, x);
                     }
                 }
@@ -216,10 +344,16 @@ where
                     }
                 }
             }
-            for (k, u) in self.controls.iter().enumerate() {
-                it.set_control(k, *u);
+            for k in 0..horizon {
+                it.set_control(k, problem.nominal_input(k));
             }
             it.forget_duals();
+        }
+        if n == 0 {
+            // The single-measurement window: its second state is a pinned copy.
+            let x0 = it.state(0);
+            it.set_state(1, x0);
+            it.set_control(0, [0.0; NV]);
         }
         self.dropped = 0;
         let info = self.solver.solve(&self.problem);
@@ -244,6 +378,7 @@ where
 
     /// The states of the last solution, one per measurement in the window.
     pub fn trajectory(&self) -> Vec<[f64; NX]> {
-        self.solver.iterate().states().collect()
+        let count = self.problem.measurement_count().max(1);
+        self.solver.iterate().states().take(count).collect()
     }
 }

@@ -23,11 +23,13 @@
 mod angle;
 mod discrete;
 mod sensors;
+mod step;
 mod unicycle;
 
 pub use angle::wrap_angle;
 pub use discrete::{Discretized, Integrator, StepDerivatives};
 pub use sensors::{Heading, PositionFix, RangeBearing, Sensor, SensorSuite};
+pub use step::{step_jacobians, StepModel};
 pub use unicycle::Unicycle;
 
 use nalgebra::{SMatrix, SVector};

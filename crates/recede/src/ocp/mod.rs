@@ -18,7 +18,10 @@ mod estimation;
 mod obstacle;
 mod tracking;
 
-pub use estimation::{EstimationOcp, ProblemDataError};
+pub use estimation::{
+    filtering_step, spd_inverse, Arrival, EstimationOcp, Loss, MheProblem, NoiseForm,
+    ProblemDataError,
+};
 pub use obstacle::CircleObstacle;
 pub use tracking::TrackingOcp;
 
