@@ -3,6 +3,7 @@
 //!
 //! ```sh
 //! cargo run --release -p recede --example reactor -- [--seed S] [--steps K] [--json] [--csv FILE]
+//!     [--arrival filtering|kalman|fixed]
 //! ```
 //!
 //! State `x = [pA, pB]` (partial pressures), `dpA/dt = -2 k pA^2`, `dpB/dt = k pA^2`, sampled
@@ -13,7 +14,8 @@
 //!
 //! The MHE has a window of 10 samples, `x >= 0`, additive process noise as decision
 //! variables (weight `Q^-1`), measurement weight `R^-1` and the filtering arrival cost
-//! (covariance propagated along its own solution). The EKF has the same model, noise and
+//! (covariance propagated along its own solution; `--arrival kalman` propagates the mean by
+//! the same EKF step, `--arrival fixed` keeps the weight `P0^-1` as the seed does). The EKF has the same model, noise and
 //! prior. Prints the estimation errors (the norm of the error at t = 0.5, 1, 2, 5, 10 s,
 //! the RMS error over t in [2, 10] and [10, 30]) and the smallest pA each estimator
 //! believed; `--csv FILE` writes the truth and both estimates at every sample.
@@ -82,7 +84,10 @@ impl Errors {
         }
     }
     fn min_pa(&self) -> f64 {
-        self.samples.iter().map(|s| s.2).fold(f64::INFINITY, f64::min)
+        self.samples
+            .iter()
+            .map(|s| s.2)
+            .fold(f64::INFINITY, f64::min)
     }
     fn json(&self) -> String {
         let num = |v: f64| {
@@ -106,29 +111,45 @@ impl Errors {
     }
 }
 
-fn parse_args() -> Result<(u64, usize, bool, Option<String>), String> {
+type Args = (u64, usize, bool, Option<String>, String);
+
+fn parse_args() -> Result<Args, String> {
     let (mut seed, mut steps, mut json, mut csv) = (1u64, 300usize, false, None);
+    let mut arrival = String::from("filtering");
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--seed" => {
                 let v = args.next().ok_or("--seed needs a value")?;
-                seed = v.parse().map_err(|_| format!("--seed: not an integer: {v}"))?;
+                seed = v
+                    .parse()
+                    .map_err(|_| format!("--seed: not an integer: {v}"))?;
             }
             "--steps" => {
                 let v = args.next().ok_or("--steps needs a value")?;
-                steps = v.parse().map_err(|_| format!("--steps: not an integer: {v}"))?;
+                steps = v
+                    .parse()
+                    .map_err(|_| format!("--steps: not an integer: {v}"))?;
             }
             "--json" => json = true,
             "--csv" => csv = Some(args.next().ok_or("--csv needs a file name")?),
+            "--arrival" => {
+                let v = args.next().ok_or("--arrival needs a value")?;
+                if !["filtering", "kalman", "fixed"].contains(&v.as_str()) {
+                    return Err(format!(
+                        "--arrival: expected filtering, kalman or fixed, got {v}"
+                    ));
+                }
+                arrival = v;
+            }
             other => return Err(format!("unknown argument: {other}")),
         }
     }
-    Ok((seed, steps, json, csv))
+    Ok((seed, steps, json, csv, arrival))
 }
 
 fn main() {
-    let (seed, steps, json, csv) = match parse_args() {
+    let (seed, steps, json, csv, arrival) = match parse_args() {
         Ok(a) => a,
         Err(e) => {
             eprintln!("error: {e}");
@@ -148,11 +169,22 @@ fn main() {
     problem.state_bounds = Bounds::new([0.0, 0.0], [f64::INFINITY; 2]);
     let mut mhe = MovingHorizon::new(problem, WINDOW, prior, SolverSettings::default())
         .expect("default settings are valid");
-    mhe.set_arrival_cost(ArrivalCost::Filtering {
-        mean: prior,
-        covariance: p0,
-    })
-    .expect("P0 is positive definite");
+    let arrival = match arrival.as_str() {
+        "kalman" => ArrivalCost::Kalman {
+            mean: prior,
+            covariance: p0,
+        },
+        "fixed" => ArrivalCost::Fixed {
+            mean: prior,
+            weight: [1.0 / 36.0; 2],
+        },
+        _ => ArrivalCost::Filtering {
+            mean: prior,
+            covariance: p0,
+        },
+    };
+    mhe.set_arrival_cost(arrival)
+        .expect("P0 is positive definite");
     let mut ekf = ExtendedKalman::new(Reactor, Pressure, prior, [36.0, 36.0], [], &[R.sqrt()])
         .expect("valid noise");
     ekf.set_process_noise(SMatrix::identity() * Q)

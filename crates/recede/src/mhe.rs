@@ -37,9 +37,20 @@ pub enum ArrivalCost<const NX: usize> {
     /// covariance recursion linearised at the MHE's own solution
     /// ([`crate::ocp::filtering_step`]): the measurement of the state leaving the window is
     /// absorbed, and the result predicted through the model with the process noise. The
-    /// mean is the previous solution's estimate of the new first state. Weights are read
-    /// as inverse covariances (see the weight convention in [`crate::ocp::MheProblem`]).
+    /// mean is the previous solution's estimate of the new first state, as in the seed.
+    /// Weights are read as inverse covariances (see the weight convention in
+    /// [`crate::ocp::MheProblem`]).
     Filtering {
+        /// The initial mean.
+        mean: [f64; NX],
+        /// The initial covariance `P0` (symmetric positive definite).
+        covariance: SMatrix<f64, NX, NX>,
+    },
+    /// As [`ArrivalCost::Filtering`], but the mean follows the same EKF step as the
+    /// covariance (the prior updated with the leaving measurement, linearised at the
+    /// solution, then predicted with the nominal input): the strict filtering prior, with
+    /// which the MHE of a linear system without active bounds is the Kalman filter.
+    Kalman {
         /// The initial mean.
         mean: [f64; NX],
         /// The initial covariance `P0` (symmetric positive definite).
@@ -66,6 +77,8 @@ pub struct MovingHorizon<F, H, const NX: usize, const NU: usize, const NV: usize
     solver: Solver<NX, NV>,
     /// The propagated arrival covariance `P` (the [`ArrivalCost::Filtering`] mode).
     covariance: Option<SMatrix<f64, NX, NX>>,
+    /// Whether the propagated prior's mean follows the EKF step ([`ArrivalCost::Kalman`]).
+    kalman_mean: bool,
     window: usize,
     /// The window's measurements, `NY` per stage, flat.
     measurements: VecDeque<f64>,
@@ -103,6 +116,7 @@ where
             problem,
             solver,
             covariance: None,
+            kalman_mean: false,
             window,
             measurements: VecDeque::with_capacity((window + 2) * ny),
             masks: VecDeque::with_capacity((window + 2) * ny),
@@ -132,7 +146,8 @@ where
                 self.covariance = None;
             }
             ArrivalCost::Fixed { mean, weight } => self.set_prior(mean, weight),
-            ArrivalCost::Filtering { mean, covariance } => {
+            ArrivalCost::Filtering { mean, covariance }
+            | ArrivalCost::Kalman { mean, covariance } => {
                 let a = Arrival::from_covariance(mean, &covariance).ok_or(
                     ProblemDataError::Invalid {
                         name: "prior_covariance",
@@ -144,6 +159,7 @@ where
                 self.problem.arrival = None;
                 self.problem.arrival_dense = Some(a);
                 self.covariance = Some((covariance + covariance.transpose()) * 0.5);
+                self.kalman_mean = matches!(arrival, ArrivalCost::Kalman { .. });
             }
         }
         Ok(())
@@ -246,26 +262,62 @@ where
             return;
         };
         let mut weight = dense.weight;
+        let mut mean_f = dense.mean;
         let mut covariance = self.covariance;
         if covariance.is_some() {
             for j in 0..k {
                 let (x, v) = (it.state(j), it.control(j));
-                let info = self.problem.measurement_information(j, &x);
-                let (a, q) = self.problem.transition_covariance(j, &x, &v);
-                let next = filtering_step(&weight, &info, &a, &q)
-                    .and_then(|p| spd_inverse(&p).map(|w| (p, w)));
+                let next = self.filtering_step(j, &x, &v, &mean_f, &weight);
                 match next {
-                    Some((p, w)) => {
+                    Some((m, p, w)) => {
+                        mean_f = m;
                         covariance = Some(p);
                         weight = w;
                     }
-                    // A singular step keeps the last weight: the prior stays usable.
-                    None => break,
+                    // A singular step keeps the last prior: it stays usable.
+                    None => {
+                        mean_f = mean;
+                        break;
+                    }
                 }
             }
+        } else {
+            mean_f = mean;
         }
         self.covariance = covariance;
-        self.problem.arrival_dense = Some(Arrival { mean, weight });
+        self.problem.arrival_dense = Some(Arrival {
+            mean: if self.kalman_mean { mean_f } else { mean },
+            weight,
+        });
+    }
+
+    /// One EKF step of the arrival prior `(mean, weight = P^-1)` over window stage `j`,
+    /// linearised at the solution `(x, v)`: the measurement `y_j` absorbed (a Gauss-Newton
+    /// step from `x` on the prior plus that measurement), then the posterior mean predicted
+    /// with the nominal input and the covariance by `A P+ A' + Qx`. Returns the new mean,
+    /// covariance and weight.
+    fn filtering_step(
+        &self,
+        j: usize,
+        x: &[f64; NX],
+        v: &[f64; NV],
+        mean: &[f64; NX],
+        weight: &SMatrix<f64, NX, NX>,
+    ) -> Option<([f64; NX], SMatrix<f64, NX, NX>, SMatrix<f64, NX, NX>)> {
+        let p = &self.problem;
+        let (info, b) = p.measurement_linearization(j, x);
+        let posterior = spd_inverse(&(weight + info))?;
+        let d = nalgebra::SVector::from(p.state_difference(mean, x));
+        let dx = posterior * (weight * d + b);
+        let x_post: [f64; NX] = std::array::from_fn(|i| x[i] + dx[i]);
+        let next_mean = p.predict(j, &x_post, &p.nominal_input(j));
+        let (a, q) = p.transition_covariance(j, x, v);
+        let cov = filtering_step(weight, &info, &a, &q)?;
+        let w = spd_inverse(&cov)?;
+        next_mean
+            .iter()
+            .all(|v| v.is_finite())
+            .then_some((next_mean, cov, w))
     }
 
     /// The mean of the arrival cost in force, if any.

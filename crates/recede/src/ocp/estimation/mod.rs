@@ -438,7 +438,43 @@ where
     /// The Gaussian information `H' V H` of the measurement of stage `k` at `x` (masked
     /// channels left out, robust losses at their quadratic limit).
     pub fn measurement_information(&self, k: usize, x: &[f64; NX]) -> SMatrix<f64, NX, NX> {
-        self.measurement_gn(k, x, false) * 0.5
+        self.measurement_linearization(k, x).0
+    }
+
+    /// The Gaussian linearisation of the measurement of stage `k` at `x`: the information
+    /// `H' V H` and the weighted residual `H' V (y - h(x))` (masked channels left out,
+    /// angle residuals wrapped, robust losses at their quadratic limit).
+    pub fn measurement_linearization(
+        &self,
+        k: usize,
+        x: &[f64; NX],
+    ) -> (SMatrix<f64, NX, NX>, SVector<f64, NX>) {
+        let mut info = SMatrix::<f64, NX, NX>::zeros();
+        let mut b = SVector::<f64, NX>::zeros();
+        if !self.has_measurement(k) || k >= self.measurement_count() {
+            return (info, b);
+        }
+        let xd: [DualSVec64<NX>; NX] =
+            std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
+        self.with_measurement(&xd, |hs| {
+            for (i, &hi) in hs.iter().enumerate() {
+                let wi = self.output_weight(k, i);
+                if wi != 0.0 {
+                    let ri = self.residual(k, i, hi);
+                    // d r / dx = -H_i.
+                    let j: SVector<f64, NX> =
+                        ri.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
+                    info += j * j.transpose() * wi;
+                    b -= j * (wi * ri.re);
+                }
+            }
+        });
+        (info, b)
+    }
+
+    /// The difference `a - b` of two states, angle components wrapped.
+    pub fn state_difference(&self, a: &[f64; NX], b: &[f64; NX]) -> [f64; NX] {
+        self.arrival_difference(a, b)
     }
 
     /// The weight of output `i` at stage `k` (zero when masked).
