@@ -828,6 +828,7 @@ def build_cases(out_dir: Path, only: set | None, log):
             + sim_note(11, 20),
             seed_mhe_spec("rk4"), y, full, um, truth))
 
+    __import__("cases_mhe").build(emit, sys.modules[__name__], out_dir)  # MHE forms
     return written, failed
 
 
