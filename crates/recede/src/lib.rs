@@ -15,6 +15,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod ekf;
+pub mod estimation_limit;
 pub mod mhe;
 pub mod model;
 pub mod mpc;
