@@ -39,7 +39,10 @@ pub enum ArrivalCost<const NX: usize> {
     /// absorbed, and the result predicted through the model with the process noise. The
     /// mean is the previous solution's estimate of the new first state, as in the seed.
     /// Weights are read as inverse covariances (see the weight convention in
-    /// [`crate::ocp::MheProblem`]).
+    /// [`crate::ocp::MheProblem`]). That mean already holds the window's measurements, which
+    /// the stage costs count again: the prior is overconfident, which helps a poor start
+    /// converge fast (the reactor example) but costs accuracy in steady state under
+    /// inverse-covariance weights; [`ArrivalCost::Kalman`] is the consistent choice.
     Filtering {
         /// The initial mean.
         mean: [f64; NX],
