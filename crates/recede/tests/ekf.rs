@@ -362,3 +362,46 @@ fn in_the_seed_scenario_the_ekf_tracks_the_truth_to_a_few_cm() {
         }
     }
 }
+
+/// A discrete map given directly (no sample time): x+ = [x0 + 0.1 x1, 0.95 x1].
+struct Map;
+
+impl recede::model::StepModel<2, 0> for Map {
+    fn step<S: Scalar>(&self, x: &[S; 2], _u: &[S; 0]) -> [S; 2] {
+        [x[0] + x[1] * 0.1, x[1] * 0.95]
+    }
+}
+
+#[test]
+fn additive_process_noise_enters_the_prediction_of_a_discrete_map() {
+    use recede::ekf::ExtendedKalman;
+    let mut ekf = ExtendedKalman::new(
+        Map,
+        Linear2 {
+            mask_second_when_first_negative: false,
+        },
+        [1.0, 2.0],
+        [0.5, 0.2],
+        [],
+        &R_STD,
+    )
+    .unwrap();
+    let q = SMatrix::<f64, 2, 2>::new(0.01, 0.002, 0.002, 0.03);
+    ekf.set_process_noise(q).unwrap();
+    let p0 = *ekf.covariance();
+    ekf.predict(&[]).unwrap();
+    let a = SMatrix::<f64, 2, 2>::new(1.0, 0.1, 0.0, 0.95);
+    let expected = a * p0 * a.transpose() + q;
+    assert!((ekf.covariance() - expected).amax() < 1e-15);
+    assert!((ekf.state()[0] - 1.2).abs() < 1e-15 && (ekf.state()[1] - 1.9).abs() < 1e-15);
+    // A covariance that is not positive semidefinite (or not symmetric) is refused.
+    let bad = SMatrix::<f64, 2, 2>::new(0.01, 0.0, 0.0, -0.03);
+    assert!(matches!(
+        ekf.set_process_noise(bad),
+        Err(EkfError::InvalidNoise {
+            name: "process_noise",
+            ..
+        })
+    ));
+    assert_eq!(*ekf.process_noise(), q);
+}
