@@ -3,7 +3,7 @@
 //!
 //! ```sh
 //! cargo run --release -p recede --example reactor -- [--seed S] [--steps K] [--json] [--csv FILE]
-//!     [--arrival filtering|kalman|fixed]
+//!     [--arrival filtering|kalman|fixed] [--svg FILE]
 //! ```
 //!
 //! State `x = [pA, pB]` (partial pressures), `dpA/dt = -2 k pA^2`, `dpB/dt = k pA^2`, sampled
@@ -18,7 +18,8 @@
 //! the same EKF step, `--arrival fixed` keeps the weight `P0^-1` as the seed does). The EKF has the same model, noise and
 //! prior. Prints the estimation errors (the norm of the error at t = 0.5, 1, 2, 5, 10 s,
 //! the RMS error over t in [2, 10] and [10, 30]) and the smallest pA each estimator
-//! believed; `--csv FILE` writes the truth and both estimates at every sample.
+//! believed; `--csv FILE` writes the truth and both estimates at every sample, `--svg FILE`
+//! a figure of them (pA and pB against time: truth, MHE, EKF).
 
 use nalgebra::SMatrix;
 use rand_chacha::rand_core::SeedableRng;
@@ -111,11 +112,12 @@ impl Errors {
     }
 }
 
-type Args = (u64, usize, bool, Option<String>, String);
+type Args = (u64, usize, bool, Option<String>, String, Option<String>);
 
 fn parse_args() -> Result<Args, String> {
     let (mut seed, mut steps, mut json, mut csv) = (1u64, 300usize, false, None);
     let mut arrival = String::from("filtering");
+    let mut svg = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -133,6 +135,7 @@ fn parse_args() -> Result<Args, String> {
             }
             "--json" => json = true,
             "--csv" => csv = Some(args.next().ok_or("--csv needs a file name")?),
+            "--svg" => svg = Some(args.next().ok_or("--svg needs a file name")?),
             "--arrival" => {
                 let v = args.next().ok_or("--arrival needs a value")?;
                 if !["filtering", "kalman", "fixed"].contains(&v.as_str()) {
@@ -145,11 +148,11 @@ fn parse_args() -> Result<Args, String> {
             other => return Err(format!("unknown argument: {other}")),
         }
     }
-    Ok((seed, steps, json, csv, arrival))
+    Ok((seed, steps, json, csv, arrival, svg))
 }
 
 fn main() {
-    let (seed, steps, json, csv, arrival) = match parse_args() {
+    let (seed, steps, json, csv, arrival, svg) = match parse_args() {
         Ok(a) => a,
         Err(e) => {
             eprintln!("error: {e}");
@@ -197,6 +200,8 @@ fn main() {
     let (mut mhe_err, mut ekf_err) = (Errors::default(), Errors::default());
     let mut table = String::from("t,pA,pB,mhe_pA,mhe_pB,ekf_pA,ekf_pB\n");
     let mut fallbacks = 0usize;
+    // Per sample: t, truth, MHE, EKF.
+    let mut series: Vec<(f64, [f64; 2], [f64; 2], [f64; 2])> = Vec::new();
     for k in 0..=steps {
         if k > 0 {
             let next = Reactor.step(&x, &[]);
@@ -221,6 +226,7 @@ fn main() {
         let norm = |e: [f64; 2]| ((e[0] - x[0]).powi(2) + (e[1] - x[1]).powi(2)).sqrt();
         mhe_err.samples.push((t, norm(xm), xm[0]));
         ekf_err.samples.push((t, norm(xe), xe[0]));
+        series.push((t, x, xm, xe));
         let _ = writeln!(
             table,
             "{t:.1},{},{},{},{},{},{}",
@@ -230,6 +236,12 @@ fn main() {
     if let Some(path) = csv {
         if let Err(e) = std::fs::write(&path, &table) {
             eprintln!("error: --csv {path}: {e}");
+            std::process::exit(2);
+        }
+    }
+    if let Some(path) = svg {
+        if let Err(e) = std::fs::write(&path, figure(&series, seed)) {
+            eprintln!("error: --svg {path}: {e}");
             std::process::exit(2);
         }
     }
@@ -256,4 +268,58 @@ fn main() {
             );
         }
     }
+}
+
+/// Two panels (pA, pB against t): truth black, MHE blue, EKF red, as a plain SVG.
+fn figure(series: &[(f64, [f64; 2], [f64; 2], [f64; 2])], seed: u64) -> String {
+    let (w, h, pad) = (720.0, 260.0, 50.0);
+    let t_max = series.last().map_or(1.0, |s| s.0).max(1e-9);
+    let mut svg = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
+        2.0 * h
+    );
+    for (panel, name) in ["pA", "pB"].iter().enumerate() {
+        let top = panel as f64 * h;
+        let values = series
+            .iter()
+            .flat_map(|s| [s.1[panel], s.2[panel], s.3[panel]]);
+        let (lo, hi) = values.fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+        let hi = if hi > lo { hi } else { lo + 1.0 };
+        let px = |t: f64| pad + (w - 2.0 * pad) * t / t_max;
+        let py = |v: f64| top + h - pad * 0.6 - (h - pad * 1.2) * (v - lo) / (hi - lo);
+        let _ = writeln!(
+            svg,
+            "<line x1=\"{pad}\" y1=\"{0:.1}\" x2=\"{1:.1}\" y2=\"{0:.1}\" stroke=\"#999\"/>",
+            py(0.0),
+            w - pad
+        );
+        let _ = writeln!(
+            svg,
+            "<text x=\"8\" y=\"{:.1}\">{name}</text><text x=\"{:.1}\" y=\"{:.1}\">{hi:.2}</text><text x=\"{:.1}\" y=\"{:.1}\">{lo:.2}</text>",
+            top + h / 2.0,
+            pad - 45.0,
+            py(hi) + 4.0,
+            pad - 45.0,
+            py(lo)
+        );
+        for (pick, colour) in [(0usize, "black"), (1, "#1f5fbf"), (2, "#d03030")] {
+            let points: Vec<String> = series
+                .iter()
+                .map(|s| {
+                    let v = [s.1, s.2, s.3][pick][panel];
+                    format!("{:.1},{:.1}", px(s.0), py(v))
+                })
+                .collect();
+            let _ = writeln!(
+                svg,
+                "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\" points=\"{}\"/>",
+                points.join(" ")
+            );
+        }
+    }
+    let _ = writeln!(
+        svg,
+        "<text x=\"{pad}\" y=\"16\">2A -> B reactor, seed {seed}: truth (black), MHE N = 10 (blue), EKF (red); t from 0 to {t_max:.0} s</text>\n</svg>"
+    );
+    svg
 }
