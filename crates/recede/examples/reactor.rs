@@ -201,7 +201,7 @@ fn main() {
     let mut table = String::from("t,pA,pB,mhe_pA,mhe_pB,ekf_pA,ekf_pB\n");
     let mut fallbacks = 0usize;
     // Per sample: t, truth, MHE, EKF.
-    let mut series: Vec<(f64, [f64; 2], [f64; 2], [f64; 2])> = Vec::new();
+    let mut series: Vec<Sample> = Vec::new();
     for k in 0..=steps {
         if k > 0 {
             let next = Reactor.step(&x, &[]);
@@ -271,7 +271,10 @@ fn main() {
 }
 
 /// Two panels (pA, pB against t): truth black, MHE blue, EKF red, as a plain SVG.
-fn figure(series: &[(f64, [f64; 2], [f64; 2], [f64; 2])], seed: u64) -> String {
+/// One sample of the figure: t, truth, MHE estimate, EKF estimate.
+type Sample = (f64, [f64; 2], [f64; 2], [f64; 2]);
+
+fn figure(series: &[Sample], seed: u64) -> String {
     let (w, h, pad) = (720.0, 260.0, 50.0);
     let t_max = series.last().map_or(1.0, |s| s.0).max(1e-9);
     let mut svg = format!(
