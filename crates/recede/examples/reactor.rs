@@ -199,7 +199,7 @@ fn main() {
     let mut x = [3.0, 1.0];
     let (mut mhe_err, mut ekf_err) = (Errors::default(), Errors::default());
     let mut table = String::from("t,pA,pB,mhe_pA,mhe_pB,ekf_pA,ekf_pB\n");
-    let mut fallbacks = 0usize;
+    let mut fallbacks: Vec<String> = Vec::new();
     // Per sample: t, truth, MHE, EKF.
     let mut series: Vec<Sample> = Vec::new();
     for k in 0..=steps {
@@ -220,7 +220,9 @@ fn main() {
             eprintln!("EKF update failed at step {k}");
         }
         let step = mhe.solve(None);
-        fallbacks += usize::from(step.fallback);
+        if step.fallback {
+            fallbacks.push(format!("{k} ({:?})", step.info.status));
+        }
         let (xm, xe) = (step.estimate, ekf.state());
         let t = k as f64 * DT;
         let norm = |e: [f64; 2]| ((e[0] - x[0]).powi(2) + (e[1] - x[1]).powi(2)).sqrt();
@@ -252,7 +254,10 @@ fn main() {
             ekf_err.json()
         );
     } else {
-        println!("Haseltine & Rawlings example 1, seed {seed}, {steps} steps ({fallbacks} MHE fallbacks)");
+        println!(
+            "Haseltine & Rawlings example 1, seed {seed}, {steps} steps; MHE fallbacks to the model prediction at steps: [{}]",
+            fallbacks.join(", ")
+        );
         println!("             err_t0.5  err_t1    err_t2    err_t5    err_t10   rms_2_10  rms_10_30 min_pA");
         for (name, e) in [("MHE (N=10)", &mhe_err), ("EKF", &ekf_err)] {
             println!(

@@ -250,48 +250,47 @@ where
 
     /// Carries the arrival cost forward over the `dropped` stages that left the window,
     /// along the previous solution (still in the solver, with the previous window still in
-    /// the problem).
-    fn slide_arrival(&mut self) {
-        let it = self.solver.iterate();
+    /// the problem). After a failed solve the seed's fixed prior stays as it was, and a
+    /// propagated prior takes the EKF step linearised at its own mean instead.
+    fn slide_arrival(&mut self, solved: bool) {
         let k = self.dropped.min(self.problem.controls().len());
         if k == 0 {
             return;
         }
-        let mean = it.state(k);
-        if let Some((_, weight)) = self.problem.arrival {
-            self.problem.arrival = Some((mean, weight));
+        if solved {
+            let mean = self.solver.iterate().state(k);
+            if let Some((_, weight)) = self.problem.arrival {
+                self.problem.arrival = Some((mean, weight));
+            }
         }
-        let Some(dense) = self.problem.arrival_dense else {
+        let (Some(dense), Some(mut covariance)) = (self.problem.arrival_dense, self.covariance)
+        else {
             return;
         };
         let mut weight = dense.weight;
-        let mut mean_f = dense.mean;
-        let mut covariance = self.covariance;
-        if covariance.is_some() {
-            for j in 0..k {
-                let (x, v) = (it.state(j), it.control(j));
-                let next = self.filtering_step(j, &x, &v, &mean_f, &weight);
-                match next {
-                    Some((m, p, w)) => {
-                        mean_f = m;
-                        covariance = Some(p);
-                        weight = w;
-                    }
-                    // A singular step keeps the last prior: it stays usable.
-                    None => {
-                        mean_f = mean;
-                        break;
-                    }
+        let mut mean = dense.mean;
+        for j in 0..k {
+            let (x, v) = if solved {
+                let it = self.solver.iterate();
+                (it.state(j), it.control(j))
+            } else {
+                (mean, self.problem.nominal_input(j))
+            };
+            match self.filtering_step(j, &x, &v, &mean, &weight) {
+                Some((m, p, w)) => {
+                    mean = m;
+                    covariance = p;
+                    weight = w;
                 }
+                // A singular step keeps the last weight: the prior stays usable.
+                None => break,
             }
-        } else {
-            mean_f = mean;
         }
-        self.covariance = covariance;
-        self.problem.arrival_dense = Some(Arrival {
-            mean: if self.kalman_mean { mean_f } else { mean },
-            weight,
-        });
+        if solved && !self.kalman_mean {
+            mean = self.solver.iterate().state(k);
+        }
+        self.covariance = Some(covariance);
+        self.problem.arrival_dense = Some(Arrival { mean, weight });
     }
 
     /// One EKF step of the arrival prior `(mean, weight = P^-1)` over window stage `j`,
@@ -339,8 +338,8 @@ where
     /// plus that measurement).
     pub fn solve(&mut self, guess: Option<&[[f64; NX]]>) -> MheStep<NX> {
         let n = self.controls.len();
-        if self.solved && self.dropped > 0 {
-            self.slide_arrival();
+        if self.dropped > 0 {
+            self.slide_arrival(self.solved);
         }
         self.problem
             .set_window(
