@@ -831,6 +831,7 @@ def build_cases(out_dir: Path, only: set | None, log):
     import cases_models  # bicycle and dynamic-unicycle MPC cases, written to models/
     for acc, more in zip((written, failed), cases_models.build(out_dir / "models", only, log)):
         acc += more
+    __import__("cases_mhe").build(emit, sys.modules[__name__], out_dir)  # MHE forms
     return written, failed
 
 

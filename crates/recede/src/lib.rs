@@ -16,6 +16,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod ekf;
+pub mod estimation_limit;
 pub mod estimator;
 pub mod mhe;
 pub mod model;

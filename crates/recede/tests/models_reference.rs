@@ -96,8 +96,10 @@ fn check<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(case: &Case, mod
         arr(&case.q),
         arr(&case.r),
     );
-    ocp.state_ref = case.state_ref.iter().map(|x| arr(x)).collect();
-    ocp.control_ref = case.control_ref.iter().map(|u| arr(u)).collect();
+    let state_ref: Vec<[f64; NX]> = case.state_ref.iter().map(|x| arr(x)).collect();
+    let control_ref: Vec<[f64; NU]> = case.control_ref.iter().map(|u| arr(u)).collect();
+    ocp.set_state_ref(&state_ref).expect("one state reference per node");
+    ocp.set_control_ref(&control_ref).expect("one control reference per stage");
     ocp.terminal_weight = arr(&case.q_terminal);
     ocp.initial_state = arr(&case.x0);
     ocp.state_bounds = bounds(&case.state_lower, &case.state_upper);

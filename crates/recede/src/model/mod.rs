@@ -25,6 +25,7 @@ mod bicycle;
 mod discrete;
 pub mod equations;
 mod sensors;
+mod step;
 mod unicycle;
 mod unicycle_dynamic;
 
@@ -32,6 +33,7 @@ pub use angle::wrap_angle;
 pub use bicycle::Bicycle;
 pub use discrete::{Discretized, Integrator, StepDerivatives};
 pub use sensors::{Heading, PositionFix, RangeBearing, Sensor, SensorSuite};
+pub use step::{step_jacobians, StepModel};
 pub use unicycle::Unicycle;
 pub use unicycle_dynamic::UnicycleDynamic;
 
