@@ -96,8 +96,10 @@ fn check<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(case: &Case, mod
         arr(&case.q),
         arr(&case.r),
     );
-    ocp.state_ref = case.state_ref.iter().map(|x| arr(x)).collect();
-    ocp.control_ref = case.control_ref.iter().map(|u| arr(u)).collect();
+    let x_ref: Vec<_> = case.state_ref.iter().map(|x| arr(x)).collect();
+    let u_ref: Vec<_> = case.control_ref.iter().map(|u| arr(u)).collect();
+    ocp.set_state_ref(&x_ref).unwrap();
+    ocp.set_control_ref(&u_ref).unwrap();
     ocp.terminal_weight = arr(&case.q_terminal);
     ocp.initial_state = arr(&case.x0);
     ocp.state_bounds = bounds(&case.state_lower, &case.state_upper);
