@@ -18,10 +18,16 @@ use recede::estimation_limit::{posterior_cramer_rao, TrueNoise};
 use recede::mhe::{ArrivalCost, Mhe};
 use recede::model::Measurement;
 use recede::model::{wrap_angle, Discretized, RangeBearing, Unicycle};
-use recede::ocp::EstimationOcp;
+use recede::ocp::{Bounds, EstimationOcp};
+use recede::scenario::run;
 use recede::scenario::{Scenario, Startup};
-use recede::sim::{run, LoopSettings};
+use recede::sim::LoopSettings;
 use recede::solver::SolverSettings;
+
+/// The first `N` entries of a scenario vector (validated to have them).
+fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
+    std::array::from_fn(|i| v[i])
+}
 
 /// One run's data: truth, measurement and commanded control per step.
 struct Data {
@@ -48,38 +54,41 @@ fn mhe(s: &Scenario, v: Variant) -> Mhe<Unicycle, RangeBearing, 3, 2> {
     let inv_cov = |std: f64| 1.0 / (std * std);
     let (vw, ww): (Vec<f64>, [f64; 2]) = match v {
         Variant::SeedFixed | Variant::SeedFiltering => {
-            (s.measurement_weight().to_vec(), s.control_noise_weight())
+            (s.measurement_weight(), arr(&s.control_noise_weight()))
         }
         _ => (
-            s.noise.sensor_std.iter().map(|&x| inv_cov(x)).collect(),
-            s.noise.actuator_std.map(inv_cov),
+            s.sensor_std().iter().map(|&x| inv_cov(x)).collect(),
+            arr::<2>(&s.noise.actuator_std).map(inv_cov),
         ),
     };
     let mut ocp = EstimationOcp::new(model, RangeBearing::default(), &vw, ww).expect("2 weights");
-    ocp.state_bounds = s.estimator.state_bounds();
-    ocp.control_bounds = s.estimator.control_bounds();
-    let mut m = Mhe::new(ocp, s.estimator.horizon, s.start, SolverSettings::default())
+    let e = &s.estimator;
+    ocp.state_bounds = Bounds::new(arr(&e.state_lower), arr(&e.state_upper));
+    ocp.control_bounds = Bounds::new(arr(&e.control_lower), arr(&e.control_upper));
+    let start: [f64; 3] = arr(&s.start);
+    let mut m = Mhe::new(ocp, s.estimator.horizon, start, SolverSettings::default())
         .expect("valid settings");
-    let seed_p = s.prior_weight();
+    let seed_p: [f64; 3] = arr(&s.prior_weight());
+    let prior_var = arr::<3>(&s.estimator.prior_std).map(|x| x * x);
     let arrival = match v {
         Variant::SeedFixed => ArrivalCost::Fixed {
-            mean: s.start,
+            mean: start,
             weight: seed_p,
         },
         Variant::SeedFiltering => ArrivalCost::Filtering {
-            mean: s.start,
+            mean: start,
             covariance: SMatrix::from_diagonal(&seed_p.map(|p| 1.0 / p).into()),
         },
         Variant::Filtering | Variant::Kalman => {
-            let covariance = SMatrix::from_diagonal(&s.estimator.prior_std.map(|x| x * x).into());
+            let covariance = SMatrix::from_diagonal(&prior_var.into());
             if v == Variant::Kalman {
                 ArrivalCost::Kalman {
-                    mean: s.start,
+                    mean: start,
                     covariance,
                 }
             } else {
                 ArrivalCost::Filtering {
-                    mean: s.start,
+                    mean: start,
                     covariance,
                 }
             }
@@ -114,10 +123,10 @@ fn replay_ekf(s: &Scenario, d: &Data, skip: usize) -> Vec<[f64; 3]> {
     let mut ekf = Ekf::new(
         model,
         RangeBearing::default(),
-        s.start,
-        s.estimator.prior_std.map(|x| x * x),
-        s.noise.actuator_std,
-        &s.noise.sensor_std,
+        arr(&s.start),
+        arr::<3>(&s.estimator.prior_std).map(|x| x * x),
+        arr(&s.noise.actuator_std),
+        &s.sensor_std(),
     )
     .expect("valid noise");
     let mut errs = Vec::new();
@@ -142,11 +151,11 @@ fn limit(s: &Scenario, d: &Data, skip: usize) -> Vec<[f64; 3]> {
         Measurement::<3>::informative(&sensor, y, &mut flags[2 * k..2 * k + 2]);
     }
     let noise = TrueNoise {
-        actuator: SMatrix::from_diagonal(&s.noise.actuator_std.map(|x| x * x).into()),
+        actuator: SMatrix::from_diagonal(&arr::<2>(&s.noise.actuator_std).map(|x| x * x).into()),
         additive: SMatrix::zeros(),
-        sensor: s.noise.sensor_std.iter().map(|x| x * x).collect(),
+        sensor: s.sensor_std().iter().map(|x| x * x).collect(),
     };
-    let prior = SMatrix::from_diagonal(&s.estimator.prior_std.map(|x| x * x).into());
+    let prior = SMatrix::from_diagonal(&arr::<3>(&s.estimator.prior_std).map(|x| x * x).into());
     let n = d.truth.len();
     let p = posterior_cramer_rao(
         &model,
@@ -210,10 +219,14 @@ fn main() {
         let mut noise = s.noise_source(seed).expect("noise");
         let out = run(&s, &mut noise, &LoopSettings::default()).expect("run");
         let d = Data {
-            truth: out.steps.iter().map(|r| r.truth).collect(),
-            y: out.steps.iter().map(|r| r.measurement).collect(),
-            u: out.steps.iter().map(|r| r.control_commanded).collect(),
-            applied: out.steps.iter().map(|r| r.control_applied).collect(),
+            truth: out.steps.iter().map(|r| arr(&r.truth)).collect(),
+            y: out.steps.iter().map(|r| arr(&r.measurement)).collect(),
+            u: out
+                .steps
+                .iter()
+                .map(|r| arr(&r.control_commanded))
+                .collect(),
+            applied: out.steps.iter().map(|r| arr(&r.control_applied)).collect(),
         };
         bound.extend(limit(&s, &d, skip));
         for (i, (_, v)) in variants.iter().enumerate() {
