@@ -220,7 +220,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// A cold start: every state `x` (the fixed first state where the problem has one),
-    /// every control `u`, duals forgotten.
+    /// every control `u`, duals and the remembered regularisation forgotten, so that
+    /// repeated cold solves of one problem are identical.
     pub fn initialize_constant<P: Ocp<NX, NU>>(&mut self, problem: &P, x: [f64; NX], u: [f64; NU]) {
         let n = problem.horizon().min(self.capacity);
         self.iterate.horizon = n;
@@ -234,6 +235,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             self.iterate.u[k] = u.into();
         }
         self.iterate.forget_duals();
+        self.delta_last = 0.0;
     }
 
     /// The objective of `problem` at the current iterate.
@@ -304,6 +306,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         }
 
         let warm = self.iterate.has_duals;
+        if !warm {
+            // A cold start learns its regularisation afresh.
+            self.delta_last = 0.0;
+        }
         let settings = self.settings.clone();
         let push = if warm {
             settings.warm_bound_push

@@ -1,0 +1,74 @@
+//! The pendulum on a cart of acados' getting-started example (`pendulum_model.py`), and its
+//! swing-up problem: N = 20, Tf = 1 s, one RK4 step per interval, |F| <= 80,
+//! x0 = [0, pi, 0, 0], cost `0.5 dt (x'Qx + u'Ru)` per stage plus `0.5 x_N'Q x_N`.
+//!
+//! Shared by `examples/pendulum.rs`, `examples/compare.rs`, the benches and the tests
+//! (included with `#[path]`); no derivative is written by hand.
+
+#![allow(dead_code)]
+
+use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar};
+use recede::ocp::{Bounds, TrackingOcp};
+
+/// Cart mass (kg).
+pub const CART_MASS: f64 = 1.0;
+/// Pendulum mass (kg).
+pub const BOB_MASS: f64 = 0.1;
+/// Gravity (m/s^2).
+pub const GRAVITY: f64 = 9.81;
+/// Pendulum length (m).
+pub const LENGTH: f64 = 0.8;
+/// Horizon (intervals).
+pub const HORIZON: usize = 20;
+/// Sample time: Tf / N.
+pub const DT: f64 = 1.0 / HORIZON as f64;
+/// Force bound (N).
+pub const FORCE_MAX: f64 = 80.0;
+/// The swing-up start: hanging down.
+pub const X0: [f64; 4] = [0.0, std::f64::consts::PI, 0.0, 0.0];
+
+/// State `[p, theta, v, omega]` (cart position, pendulum angle from upright, their rates),
+/// control `[F]` (force on the cart).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CartPendulum;
+
+impl Dynamics<4, 1> for CartPendulum {
+    fn rhs<S: Scalar>(&self, x: &[S; 4], u: &[S; 1]) -> [S; 4] {
+        let (m_cart, m, g, l) = (CART_MASS, BOB_MASS, GRAVITY, LENGTH);
+        let (sin, cos) = x[1].sin_cos();
+        let omega2 = x[3] * x[3];
+        let f = u[0];
+        let den = lift::<S>(m_cart + m) - cos * cos * m;
+        let v_dot = (sin * omega2 * (-m * l) + cos * sin * (m * g) + f) / den;
+        let omega_dot =
+            (cos * sin * omega2 * (-m * l) + f * cos + sin * ((m_cart + m) * g)) / (den * l);
+        [x[2], x[3], v_dot, omega_dot]
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        ["p", "theta", "v", "omega"].map(String::from).to_vec()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        vec!["F".to_string()]
+    }
+}
+
+/// The acados swing-up problem as a [`TrackingOcp`] (goal: upright at the origin).
+pub fn swing_up() -> TrackingOcp<CartPendulum, 4, 1> {
+    let model = Discretized::new(CartPendulum, DT, Integrator::Rk4);
+    let q = [2e3, 2e3, 2e-2, 2e-2];
+    let r = 2e-2;
+    let mut ocp = TrackingOcp::new(
+        model,
+        HORIZON,
+        [0.0; 4],
+        [0.0],
+        q.map(|v| 0.5 * DT * v),
+        [0.5 * DT * r],
+    );
+    ocp.terminal_weight = q.map(|v| 0.5 * v);
+    ocp.control_bounds = Bounds::new([-FORCE_MAX], [FORCE_MAX]);
+    ocp.initial_state = X0;
+    ocp
+}
