@@ -433,17 +433,17 @@ mod tests {
         }
     }
 
-    /// Whether the problem's model offers hand-written dynamics derivatives (the unicycle
-    /// with the Euler rule does; RK4 uses automatic differentiation).
+    /// Whether the problem offers its own dynamics derivatives (the built-in problems do,
+    /// for either rule, from the model's discretisation).
     fn dynamics_hook_expected<P: Ocp<3, 2>>(p: &P) -> bool {
         p.dynamics_derivatives(0, &[0.0; 3], &[0.0; 2], &[0.0; 3])
             .is_some()
     }
 
     #[test]
-    fn euler_unicycle_has_hand_written_derivatives_and_rk4_does_not() {
+    fn built_in_problems_have_dynamics_derivatives_for_both_rules() {
         assert!(dynamics_hook_expected(&tracking(Integrator::Euler)));
-        assert!(!dynamics_hook_expected(&tracking(Integrator::Rk4)));
+        assert!(dynamics_hook_expected(&tracking(Integrator::Rk4)));
     }
 
     fn tracking(integrator: Integrator) -> TrackingOcp<Unicycle, 3, 2> {

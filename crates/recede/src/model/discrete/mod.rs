@@ -1,5 +1,10 @@
+mod scalar_impl;
+mod sensitivity;
+mod tape;
+
 use super::{lift, Dynamics, Scalar};
 use nalgebra::{SMatrix, SVector};
+use sensitivity::{HandWritten, Recorded};
 
 /// How continuous dynamics become a discrete map over one sample time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -51,9 +56,15 @@ impl<M> Discretized<M> {
         }
     }
 
-    /// The derivatives of the discrete map from the model's hand-written derivatives
-    /// ([`Dynamics::rhs_derivatives`]), for the Euler rule; `None` when the model has none
-    /// or the rule is RK4 (the solver then differentiates [`Discretized::step`]).
+    /// The exact derivatives of the discrete map at `(x, u)`: `F`, its Jacobians and the
+    /// `w`-weighted Hessian `sum_i w_i d2 F_i`, for either rule and any model.
+    ///
+    /// With the model's [`Dynamics::rhs_derivatives`], for either rule. Without them, for
+    /// RK4: the right-hand side is recorded on an operation tape at each stage point and
+    /// its derivatives are propagated through the stages in `f64` (about 1.5x faster than
+    /// dual numbers through the whole step on the cart pendulum). `None` for the Euler
+    /// rule without hand-written derivatives and for models with more than 32 states and
+    /// controls together: the solver then differentiates [`Discretized::step`] whole.
     pub fn step_derivatives<const NX: usize, const NU: usize>(
         &self,
         x: &[f64; NX],
@@ -63,19 +74,38 @@ impl<M> Discretized<M> {
     where
         M: Dynamics<NX, NU>,
     {
-        if self.integrator != Integrator::Euler {
+        let t = self.dt;
+        if let Some(d) = self.model.rhs_derivatives(x, u, w) {
+            if self.integrator == Integrator::Euler {
+                return Some(StepDerivatives {
+                    f: SVector::from(*x) + d.f * t,
+                    a: SMatrix::identity() + d.fx * t,
+                    b: d.fu * t,
+                    hxx: d.hxx * t,
+                    hux: d.hux * t,
+                    huu: d.huu * t,
+                });
+            }
+            let mut p = HandWritten {
+                model: &self.model,
+                points: [([0.0; NX], [0.0; NU]); 4],
+            };
+            return Some(sensitivity::rk4(&mut p, t, x, u, w));
+        }
+        if NX + NU > tape::MAX_INPUTS {
             return None;
         }
-        let d = self.model.rhs_derivatives(x, u, w)?;
-        let t = self.dt;
-        Some(StepDerivatives {
-            f: SVector::from(*x) + d.f * t,
-            a: SMatrix::identity() + d.fx * t,
-            b: d.fu * t,
-            hxx: d.hxx * t,
-            hux: d.hux * t,
-            huu: d.huu * t,
-        })
+        if self.integrator == Integrator::Euler {
+            // One evaluation: dual numbers through the step are as fast (measured in
+            // benches/derivatives.rs), so the solver keeps its own path.
+            return None;
+        }
+        tape::clear();
+        let mut p = Recorded {
+            model: &self.model,
+            segments: [None; 4],
+        };
+        Some(sensitivity::rk4(&mut p, t, x, u, w))
     }
 
     /// The discrete map `F(x, u)` over one sample.

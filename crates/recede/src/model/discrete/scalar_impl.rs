@@ -1,0 +1,450 @@
+//! The number-type boilerplate of the tape: every operator and
+//! function of [`num_dual::DualNum`] expressed through two primitives of the type,
+//!
+//! - `constant(v)`: a number without derivative;
+//! - `unary(v, d1, d2)`: `phi(self)` with value `v` and local derivatives `d1`, `d2`;
+//! - `binary(o, v, da, db, daa, dab, dbb)`: `phi(self, o)` likewise;
+//!
+//! and a field `v`, the value.
+
+/// Implements the arithmetic, comparison and `DualNum` traits for `$($t)*` (generic
+/// parameters `$g`) from its `constant`, `unary` and `binary` primitives.
+macro_rules! scalar_impls {
+    ([$($g:tt)*] [$($t:tt)*]) => {
+
+impl<$($g)*> Add for $($t)* {
+    type Output = Self;
+    #[inline]
+    fn add(self, o: Self) -> Self {
+        self.binary(o, self.v + o.v, 1.0, 1.0, 0.0, 0.0, 0.0)
+    }
+}
+impl<$($g)*> Sub for $($t)* {
+    type Output = Self;
+    #[inline]
+    fn sub(self, o: Self) -> Self {
+        self.binary(o, self.v - o.v, 1.0, -1.0, 0.0, 0.0, 0.0)
+    }
+}
+impl<$($g)*> Mul for $($t)* {
+    type Output = Self;
+    #[inline]
+    fn mul(self, o: Self) -> Self {
+        self.binary(o, self.v * o.v, o.v, self.v, 0.0, 1.0, 0.0)
+    }
+}
+impl<$($g)*> Div for $($t)* {
+    type Output = Self;
+    #[inline]
+    fn div(self, o: Self) -> Self {
+        let inv = 1.0 / o.v;
+        let q = self.v * inv;
+        self.binary(o, q, inv, -q * inv, 0.0, -inv * inv, 2.0 * q * inv * inv)
+    }
+}
+impl<$($g)*> Rem for $($t)* {
+    type Output = Self;
+    #[inline]
+    fn rem(self, o: Self) -> Self {
+        self.binary(o, self.v % o.v, 1.0, -(self.v / o.v).trunc(), 0.0, 0.0, 0.0)
+    }
+}
+impl<$($g)*> Neg for $($t)* {
+    type Output = Self;
+    #[inline]
+    fn neg(self) -> Self {
+        self.unary(-self.v, -1.0, 0.0)
+    }
+}
+
+impl<$($g)*> Add<&$($t)*> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn add(self, o: &$($t)*) -> $($t)* { Add::add(self, *o) }
+        }
+        impl<$($g)*> Add<f64> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn add(self, o: f64) -> $($t)* { Add::add(self, <$($t)*>::constant(o)) }
+        }
+        impl<$($g)*> AddAssign for $($t)* {
+            #[inline]
+            fn add_assign(&mut self, o: $($t)*) { *self = Add::add(*self, o); }
+        }
+        impl<$($g)*> AddAssign<f64> for $($t)* {
+            #[inline]
+            fn add_assign(&mut self, o: f64) { *self = Add::add(*self, <$($t)*>::constant(o)); }
+        }
+    impl<$($g)*> Sub<&$($t)*> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn sub(self, o: &$($t)*) -> $($t)* { Sub::sub(self, *o) }
+        }
+        impl<$($g)*> Sub<f64> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn sub(self, o: f64) -> $($t)* { Sub::sub(self, <$($t)*>::constant(o)) }
+        }
+        impl<$($g)*> SubAssign for $($t)* {
+            #[inline]
+            fn sub_assign(&mut self, o: $($t)*) { *self = Sub::sub(*self, o); }
+        }
+        impl<$($g)*> SubAssign<f64> for $($t)* {
+            #[inline]
+            fn sub_assign(&mut self, o: f64) { *self = Sub::sub(*self, <$($t)*>::constant(o)); }
+        }
+    impl<$($g)*> Mul<&$($t)*> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn mul(self, o: &$($t)*) -> $($t)* { Mul::mul(self, *o) }
+        }
+        impl<$($g)*> Mul<f64> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn mul(self, o: f64) -> $($t)* { Mul::mul(self, <$($t)*>::constant(o)) }
+        }
+        impl<$($g)*> MulAssign for $($t)* {
+            #[inline]
+            fn mul_assign(&mut self, o: $($t)*) { *self = Mul::mul(*self, o); }
+        }
+        impl<$($g)*> MulAssign<f64> for $($t)* {
+            #[inline]
+            fn mul_assign(&mut self, o: f64) { *self = Mul::mul(*self, <$($t)*>::constant(o)); }
+        }
+    impl<$($g)*> Div<&$($t)*> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn div(self, o: &$($t)*) -> $($t)* { Div::div(self, *o) }
+        }
+        impl<$($g)*> Div<f64> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn div(self, o: f64) -> $($t)* { Div::div(self, <$($t)*>::constant(o)) }
+        }
+        impl<$($g)*> DivAssign for $($t)* {
+            #[inline]
+            fn div_assign(&mut self, o: $($t)*) { *self = Div::div(*self, o); }
+        }
+        impl<$($g)*> DivAssign<f64> for $($t)* {
+            #[inline]
+            fn div_assign(&mut self, o: f64) { *self = Div::div(*self, <$($t)*>::constant(o)); }
+        }
+    impl<$($g)*> Rem<&$($t)*> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn rem(self, o: &$($t)*) -> $($t)* { Rem::rem(self, *o) }
+        }
+        impl<$($g)*> Rem<f64> for $($t)* {
+            type Output = $($t)*;
+            #[inline]
+            fn rem(self, o: f64) -> $($t)* { Rem::rem(self, <$($t)*>::constant(o)) }
+        }
+        impl<$($g)*> RemAssign for $($t)* {
+            #[inline]
+            fn rem_assign(&mut self, o: $($t)*) { *self = Rem::rem(*self, o); }
+        }
+        impl<$($g)*> RemAssign<f64> for $($t)* {
+            #[inline]
+            fn rem_assign(&mut self, o: f64) { *self = Rem::rem(*self, <$($t)*>::constant(o)); }
+        }
+
+
+impl<$($g)*> PartialEq for $($t)* {
+    fn eq(&self, o: &Self) -> bool {
+        self.v == o.v
+    }
+}
+impl<$($g)*> PartialOrd for $($t)* {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        self.v.partial_cmp(&o.v)
+    }
+}
+impl<$($g)*> PartialEq<f64> for $($t)* {
+    fn eq(&self, o: &f64) -> bool {
+        self.v == *o
+    }
+}
+impl<$($g)*> PartialOrd<f64> for $($t)* {
+    fn partial_cmp(&self, o: &f64) -> Option<std::cmp::Ordering> {
+        self.v.partial_cmp(o)
+    }
+}
+impl<$($g)*> fmt::Display for $($t)* {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "{}", self.v)
+    }
+}
+impl<$($g)*> Zero for $($t)* {
+    fn zero() -> Self {
+        Self::constant(0.0)
+    }
+    fn is_zero(&self) -> bool {
+        self.v == 0.0
+    }
+}
+impl<$($g)*> One for $($t)* {
+    fn one() -> Self {
+        Self::constant(1.0)
+    }
+}
+impl<$($g)*> Num for $($t)* {
+    type FromStrRadixErr = <f64 as Num>::FromStrRadixErr;
+    fn from_str_radix(s: &str, radix: u32) -> Result<Self, Self::FromStrRadixErr> {
+        f64::from_str_radix(s, radix).map(Self::constant)
+    }
+}
+impl<$($g)*> Signed for $($t)* {
+    fn abs(&self) -> Self {
+        let s = if self.v < 0.0 { -1.0 } else { 1.0 };
+        self.unary(self.v.abs(), s, 0.0)
+    }
+    fn abs_sub(&self, o: &Self) -> Self {
+        if self.v <= o.v {
+            Self::constant(0.0)
+        } else {
+            *self - *o
+        }
+    }
+    fn signum(&self) -> Self {
+        Self::constant(self.v.signum())
+    }
+    fn is_positive(&self) -> bool {
+        self.v.is_sign_positive()
+    }
+    fn is_negative(&self) -> bool {
+        self.v.is_sign_negative()
+    }
+}
+impl<$($g)*> Inv for $($t)* {
+    type Output = Self;
+    fn inv(self) -> Self {
+        self.recip()
+    }
+}
+impl<$($g)*> Sum for $($t)* {
+    fn sum<I: Iterator<Item = Self>>(iter: I) -> Self {
+        iter.fold(Self::constant(0.0), |a, b| a + b)
+    }
+}
+impl<$($g)*> Product for $($t)* {
+    fn product<I: Iterator<Item = Self>>(iter: I) -> Self {
+        iter.fold(Self::constant(1.0), |a, b| a * b)
+    }
+}
+impl<$($g)*> FromPrimitive for $($t)* {
+    fn from_i64(n: i64) -> Option<Self> {
+        Some(Self::constant(n as f64))
+    }
+    fn from_u64(n: u64) -> Option<Self> {
+        Some(Self::constant(n as f64))
+    }
+    fn from_f64(n: f64) -> Option<Self> {
+        Some(Self::constant(n))
+    }
+}
+impl<$($g)*> From<f64> for $($t)* {
+    fn from(v: f64) -> Self {
+        Self::constant(v)
+    }
+}
+impl<$($g)*> DualStruct for $($t)* {
+    type Real = f64;
+    type Inner = f64;
+    fn re(&self) -> f64 {
+        self.v
+    }
+    fn from_inner(inner: &f64) -> Self {
+        Self::constant(*inner)
+    }
+}
+impl<$($g)*> Mappable<Self> for $($t)* {
+    type Output<O> = O;
+    fn map_dual<G: Fn(Self) -> O, O>(self, g: G) -> O {
+        g(self)
+    }
+}
+
+impl<$($g)*> DualNum for $($t)* {
+    type Primitive = f64;
+    const NDERIV: usize = 2;
+    type InnerDual = f64;
+
+    fn from_re(re: f64) -> Self {
+        Self::constant(re)
+    }
+    fn scale(self, factor: &f64) -> Self {
+        self * *factor
+    }
+    fn recip(&self) -> Self {
+        let r = 1.0 / self.v;
+        self.unary(r, -r * r, 2.0 * r * r * r)
+    }
+    fn powi(&self, n: i32) -> Self {
+        match n {
+            0 => Self::constant(1.0),
+            1 => *self,
+            _ => {
+                let p2 = self.v.powi(n - 2);
+                let p1 = p2 * self.v;
+                let nf = n as f64;
+                self.unary(p1 * self.v, nf * p1, nf * (nf - 1.0) * p2)
+            }
+        }
+    }
+    fn powf(&self, n: f64) -> Self {
+        if n == 0.0 {
+            return Self::constant(1.0);
+        }
+        let p2 = self.v.powf(n - 2.0);
+        let p1 = p2 * self.v;
+        self.unary(p1 * self.v, n * p1, n * (n - 1.0) * p2)
+    }
+    fn sqrt(&self) -> Self {
+        let s = self.v.sqrt();
+        let d1 = 0.5 / s;
+        self.unary(s, d1, -0.5 * d1 / self.v)
+    }
+    fn cbrt(&self) -> Self {
+        let c = self.v.cbrt();
+        let d1 = c / (3.0 * self.v);
+        self.unary(c, d1, -2.0 * d1 / (3.0 * self.v))
+    }
+    fn exp(&self) -> Self {
+        let e = self.v.exp();
+        self.unary(e, e, e)
+    }
+    fn exp2(&self) -> Self {
+        let e = self.v.exp2();
+        let l = std::f64::consts::LN_2;
+        self.unary(e, e * l, e * l * l)
+    }
+    fn exp_m1(&self) -> Self {
+        let e = self.v.exp();
+        self.unary(self.v.exp_m1(), e, e)
+    }
+    fn ln(&self) -> Self {
+        let r = 1.0 / self.v;
+        self.unary(self.v.ln(), r, -r * r)
+    }
+    fn log(&self, base: f64) -> Self {
+        let r = 1.0 / (self.v * base.ln());
+        self.unary(self.v.log(base), r, -r / self.v)
+    }
+    fn log2(&self) -> Self {
+        self.log(2.0)
+    }
+    fn log10(&self) -> Self {
+        self.log(10.0)
+    }
+    fn ln_1p(&self) -> Self {
+        let r = 1.0 / (1.0 + self.v);
+        self.unary(self.v.ln_1p(), r, -r * r)
+    }
+    fn sin(&self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.unary(s, c, -s)
+    }
+    fn cos(&self) -> Self {
+        let (s, c) = self.v.sin_cos();
+        self.unary(c, -s, -c)
+    }
+    fn tan(&self) -> Self {
+        let t = self.v.tan();
+        let d1 = 1.0 + t * t;
+        self.unary(t, d1, 2.0 * t * d1)
+    }
+    fn sin_cos(&self) -> (Self, Self) {
+        let (s, c) = self.v.sin_cos();
+        (self.unary(s, c, -s), self.unary(c, -s, -c))
+    }
+    fn asin(&self) -> Self {
+        let r = 1.0 / (1.0 - self.v * self.v);
+        let d1 = r.sqrt();
+        self.unary(self.v.asin(), d1, self.v * d1 * r)
+    }
+    fn acos(&self) -> Self {
+        let r = 1.0 / (1.0 - self.v * self.v);
+        let d1 = r.sqrt();
+        self.unary(self.v.acos(), -d1, -self.v * d1 * r)
+    }
+    fn atan(&self) -> Self {
+        let r = 1.0 / (1.0 + self.v * self.v);
+        self.unary(self.v.atan(), r, -2.0 * self.v * r * r)
+    }
+    fn atan2(&self, o: Self) -> Self {
+        // atan2(y, x): d/dy = x / r2, d/dx = -y / r2.
+        let (y, x) = (self.v, o.v);
+        let r2 = x * x + y * y;
+        let r4 = r2 * r2;
+        self.binary(
+            o,
+            y.atan2(x),
+            x / r2,
+            -y / r2,
+            -2.0 * x * y / r4,
+            (y * y - x * x) / r4,
+            2.0 * x * y / r4,
+        )
+    }
+    fn sinh(&self) -> Self {
+        let (s, c) = (self.v.sinh(), self.v.cosh());
+        self.unary(s, c, s)
+    }
+    fn cosh(&self) -> Self {
+        let (s, c) = (self.v.sinh(), self.v.cosh());
+        self.unary(c, s, c)
+    }
+    fn tanh(&self) -> Self {
+        let t = self.v.tanh();
+        let d1 = 1.0 - t * t;
+        self.unary(t, d1, -2.0 * t * d1)
+    }
+    fn asinh(&self) -> Self {
+        let r = 1.0 / (self.v * self.v + 1.0);
+        let d1 = r.sqrt();
+        self.unary(self.v.asinh(), d1, -self.v * d1 * r)
+    }
+    fn acosh(&self) -> Self {
+        let r = 1.0 / (self.v * self.v - 1.0);
+        let d1 = r.sqrt();
+        self.unary(self.v.acosh(), d1, -self.v * d1 * r)
+    }
+    fn atanh(&self) -> Self {
+        let r = 1.0 / (1.0 - self.v * self.v);
+        self.unary(self.v.atanh(), r, 2.0 * self.v * r * r)
+    }
+    fn sph_j0(&self) -> Self {
+        self.sin() / *self
+    }
+    fn sph_j1(&self) -> Self {
+        let (s, c) = self.sin_cos();
+        (s - *self * c) / (*self * *self)
+    }
+    fn sph_j2(&self) -> Self {
+        let (s, c) = self.sin_cos();
+        let x2 = *self * *self;
+        ((-x2 + 3.0) * s - *self * c * 3.0) / (x2 * *self)
+    }
+}
+
+    };
+}
+pub(super) use scalar_impls;
+
+/// Runs `$body` with the const `$n` bound to the runtime width `$w` (1 to 32).
+macro_rules! with_width {
+    ($w:expr, $n:ident => $body:expr) => {
+        $crate::model::discrete::scalar_impl::with_width!(@arms $w, $n, $body, 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16
+            17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32)
+    };
+    (@arms $w:expr, $n:ident, $body:expr, $($k:literal)*) => {
+        match $w {
+            $($k => {
+                const $n: usize = $k;
+                $body
+            })*
+            _ => unreachable!("widths above 32 are refused before"),
+        }
+    };
+}
+pub(super) use with_width;
