@@ -828,6 +828,8 @@ def build_cases(out_dir: Path, only: set | None, log):
             + sim_note(11, 20),
             seed_mhe_spec("rk4"), y, full, um, truth))
 
+    import cases_pendulum  # the acados cart pendulum (reference/cases_pendulum.py)
+    emit(cases_pendulum.NAME, cases_pendulum.case)
     return written, failed
 
 
@@ -1152,6 +1154,8 @@ def check_dir(out_dir: Path, log) -> bool:
         if d["kind"] == "closed_loop":
             c = check_closed_loop(d, read_noise_csv(out_dir / d["noise_file"]))
             good = c["replay"] == 0.0 and c["stop_rule_ok"] and c["all_converged"]
+        elif d["kind"] == "pendulum":  # reference/cases_pendulum.py
+            c, good = __import__("cases_pendulum").check(d)
         else:
             c = check_case(d)
             good = (c["objective_diff"] < 1e-12 and c["dynamics"] < 1e-12
@@ -1210,6 +1214,7 @@ def bench(log, repeats=3):
                         "status": res.status}
         log(f"mpc N={N}: {vs_n[str(N)]['median_s'] * 1e3:.3f} ms, {iters[0]} it, {res.status}")
     out["mpc_vs_n"] = vs_n
+    out["pendulum"] = __import__("cases_pendulum").bench(log)
     return out
 
 
