@@ -7,14 +7,23 @@
 //! Runs the seed closed loop (start `[0.3, 0.2, 0]`, the reference noise sequence, solver
 //! tolerance 1e-8) through recede, then `reference/regenerate.sh --bench` (the same loop in
 //! CasADi with IPOPT and with fatrop, same tolerance), and prints median solve times, whole
-//! loop times and the ratios; then a cold MPC solve against the horizon N. Without the
-//! Python reference (no network to install CasADi) it prints recede's numbers alone.
+//! loop times and the ratios; then a cold MPC solve against the horizon N; then the acados
+//! getting-started problem, the pendulum on a cart (`support/cart_pendulum.rs`, RK4,
+//! automatic derivatives): a cold swing-up and a 100-step warm-started closed loop, recede
+//! against CasADi + IPOPT and CasADi + fatrop (`reference/cases_pendulum.py`, same
+//! formulation, tolerance 1e-8). Without the Python reference (no network to install
+//! CasADi) it prints recede's numbers alone.
 
+mod support {
+    pub mod cart_pendulum;
+}
+
+use recede::ocp::Ocp;
 use recede::scenario::Scenario;
 use recede::sim::closed_loop::build_mpc;
 use recede::sim::noise::NoiseSource;
 use recede::sim::{run, LoopSettings};
-use recede::solver::SolverSettings;
+use recede::solver::{Solver, SolverSettings};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -69,6 +78,56 @@ fn recede_cold_mpc(n: usize, repeats: usize) -> (f64, usize) {
         iterations = out.info.iterations;
     }
     (median(times), iterations)
+}
+
+/// recede on the pendulum swing-up: cold solves and a warm-started closed loop.
+struct PendulumTimes {
+    cold: f64,
+    cold_iterations: usize,
+    objective: f64,
+    warm: f64,
+    warm_max: f64,
+    warm_iterations: usize,
+}
+
+fn recede_pendulum(repeats: usize) -> PendulumTimes {
+    use support::cart_pendulum::{swing_up, X0};
+    let mut ocp = swing_up();
+    let settings = SolverSettings {
+        tolerance: 1e-8,
+        ..SolverSettings::default()
+    };
+    let mut solver = Solver::<4, 1>::new(ocp.horizon(), 0, settings).expect("settings");
+    let mut cold = Vec::new();
+    let (mut cold_iterations, mut objective) = (0, f64::NAN);
+    for _ in 0..repeats {
+        solver.initialize_constant(&ocp, X0, [0.0]);
+        let info = solver.solve(&ocp);
+        assert!(info.status.is_converged(), "pendulum: {info:?}");
+        cold.push(info.solve_time.as_secs_f64());
+        (cold_iterations, objective) = (info.iterations, info.objective);
+    }
+    let (mut warm, mut iterations) = (Vec::new(), Vec::new());
+    let mut x = X0;
+    solver.initialize_constant(&ocp, x, [0.0]);
+    for step in 0..100 {
+        ocp.initial_state = x;
+        if step > 0 {
+            solver.iterate_mut().shift(None);
+        }
+        let info = solver.solve(&ocp);
+        warm.push(info.solve_time.as_secs_f64());
+        iterations.push(info.iterations as f64);
+        x = ocp.model.step(&x, &solver.iterate().control(0));
+    }
+    PendulumTimes {
+        cold: median(cold),
+        cold_iterations,
+        objective,
+        warm_max: warm.iter().copied().fold(0.0, f64::max),
+        warm: median(warm),
+        warm_iterations: median(iterations) as usize,
+    }
 }
 
 fn python_bench(root: &Path) -> Option<Value> {
@@ -166,6 +225,47 @@ fn main() {
                 ip / t
             ),
             _ => println!("{n:>6} {} {it:>6}", us(t)),
+        }
+    }
+
+    let ours = recede_pendulum(repeats);
+    println!("\npendulum on a cart (acados getting-started problem), tolerance 1e-8");
+    println!(
+        "{:<18} {:>13} {:>6} {:>16} {:>13} {:>13} {:>6}",
+        "", "cold", "iter", "objective", "warm median", "warm max", "iter"
+    );
+    println!(
+        "{:<18} {} {:>6} {:>16.7} {} {} {:>6}",
+        "recede",
+        us(ours.cold),
+        ours.cold_iterations,
+        ours.objective,
+        us(ours.warm),
+        us(ours.warm_max),
+        ours.warm_iterations
+    );
+    if let Some(r) = &reference {
+        for name in ["ipopt", "fatrop"] {
+            let p = &r["pendulum"][name];
+            let get = |k: &str| p[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "{:<18} {} {:>6} {:>16.7} {} {} {:>6}",
+                format!("CasADi + {name}"),
+                us(get("cold_median_s")),
+                get("cold_iterations"),
+                get("objective"),
+                us(get("warm_median_s")),
+                us(get("warm_max_s")),
+                get("warm_median_iterations")
+            );
+            println!(
+                "{:<18} {:>12.0}x {:>6} {:>16} {:>12.0}x",
+                "  recede speed-up",
+                get("cold_median_s") / ours.cold,
+                "",
+                "",
+                get("warm_median_s") / ours.warm
+            );
         }
     }
 }

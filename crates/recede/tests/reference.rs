@@ -266,6 +266,7 @@ fn every_reference_file_is_tested() {
         "seed_mhe_arrival",
         "seed_mhe_mask",
         "seed_mhe_rk4",
+        "pendulum_swing_up", // tests/solver_pendulum.rs
     ];
     for entry in std::fs::read_dir(data_dir()).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();

@@ -24,9 +24,12 @@ fn cold<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
     )
 }
 
-fn assert_identical<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(problem: &P, x: [f64; NX]) {
-    let mut solver =
-        Solver::<NX, NU>::new(problem.horizon(), 0, SolverSettings::default()).expect("settings");
+fn assert_identical<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
+    problem: &P,
+    x: [f64; NX],
+    settings: SolverSettings,
+) {
+    let mut solver = Solver::<NX, NU>::new(problem.horizon(), 0, settings).expect("settings");
     let (first, u1, x1) = cold(&mut solver, problem, x);
     assert_eq!(first.status, SolveStatus::Converged, "{first:?}");
     for _ in 0..3 {
@@ -43,14 +46,19 @@ fn assert_identical<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(problem: &
 
 #[test]
 fn repeated_cold_pendulum_swing_ups_are_identical() {
-    // The swing-up needs regularisation (an indefinite Hessian far from the solution), so a
-    // remembered regularisation would change the next cold solve.
+    // Without the cost-Hessian fallback the swing-up needs regularisation (an indefinite
+    // Hessian far from the solution), so a remembered regularisation would change the
+    // next cold solve.
     let ocp = cart_pendulum::swing_up();
-    let mut solver =
-        Solver::<4, 1>::new(ocp.horizon(), 0, SolverSettings::default()).expect("settings");
+    let regularised = SolverSettings {
+        cost_hessian_fallback: false,
+        ..SolverSettings::default()
+    };
+    let mut solver = Solver::<4, 1>::new(ocp.horizon(), 0, regularised.clone()).expect("settings");
     let (first, _, _) = cold(&mut solver, &ocp, cart_pendulum::X0);
     assert!(first.regularization > 0.0, "{first:?}");
-    assert_identical(&ocp, cart_pendulum::X0);
+    assert_identical(&ocp, cart_pendulum::X0, regularised);
+    assert_identical(&ocp, cart_pendulum::X0, SolverSettings::default());
 }
 
 #[test]
@@ -65,5 +73,5 @@ fn repeated_cold_unicycle_solves_are_identical() {
         [0.05, 0.05],
     );
     ocp.control_bounds = Bounds::new([-0.6, -0.785], [0.6, 0.785]);
-    assert_identical(&ocp, [0.0; 3]);
+    assert_identical(&ocp, [0.0; 3], SolverSettings::default());
 }

@@ -325,6 +325,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         self.initialize_duals(problem, n, warm, push);
 
         let free = fixed.is_none();
+        // Warm starts sit near a solution, where the exact Hessian is (almost) convex.
+        let fallback = settings.cost_hessian_fallback && !warm;
         let mu_min = settings.tolerance / 10.0;
         let mut primal_scale = self.iterate.x[..=n]
             .iter()
@@ -385,6 +387,15 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let tau = 0.99_f64.max(1.0 - mu);
 
             self.condense(n, mu, free);
+            if fallback && !backward(&mut self.stages, n, 0.0, free) {
+                info.factorizations += 1;
+                for st in &mut self.stages[..=n] {
+                    if let Some((xx, ux, uu)) = st.cost_hessian {
+                        (st.hxx, st.hux, st.huu) = (xx, ux, uu);
+                    }
+                }
+                self.condense(n, mu, free);
+            }
             let Some(delta) = self.factorize(n, free, &mut info.factorizations) else {
                 break SolveStatus::Stalled;
             };
@@ -726,6 +737,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.hxx = d.hxx;
                 st.hux = d.hux;
                 st.huu = d.huu;
+                st.cost_hessian = own_cost.then_some((cd.hessian.xx, cd.hessian.ux, cd.hessian.uu));
                 if m > 0 {
                     constraint_jacobians(
                         problem,
@@ -815,6 +827,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.grad_u = SVector::zeros();
                 st.hux = SMatrix::zeros();
                 st.huu = SMatrix::zeros();
+                st.cost_hessian = (m == 0).then_some((st.hxx, st.hux, st.huu));
             }
             ok &= st.cost.is_finite()
                 && st.f.iter().all(|v| v.is_finite())

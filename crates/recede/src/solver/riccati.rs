@@ -18,6 +18,13 @@ pub(crate) struct StageWork<const NX: usize, const NU: usize> {
     pub hxx: SMatrix<f64, NX, NX>,
     pub hux: SMatrix<f64, NU, NX>,
     pub huu: SMatrix<f64, NU, NU>,
+    /// The cost's own Hessian (without the dynamics' and constraints' curvature), when
+    /// the problem supplies it: the fallback when the exact Hessian is not convex.
+    pub cost_hessian: Option<(
+        SMatrix<f64, NX, NX>,
+        SMatrix<f64, NU, NX>,
+        SMatrix<f64, NU, NU>,
+    )>,
     // Box bounds of this stage.
     pub lo_x: SVector<f64, NX>,
     pub hi_x: SVector<f64, NX>,
@@ -60,6 +67,7 @@ impl<const NX: usize, const NU: usize> Default for StageWork<NX, NU> {
             hxx: SMatrix::zeros(),
             hux: SMatrix::zeros(),
             huu: SMatrix::zeros(),
+            cost_hessian: None,
             lo_x: SVector::repeat(f64::NEG_INFINITY),
             hi_x: SVector::repeat(f64::INFINITY),
             lo_u: SVector::repeat(f64::NEG_INFINITY),

@@ -55,6 +55,15 @@ pub struct SolverSettings {
     /// Print one line per iteration to standard error (residuals, barrier parameter,
     /// regularisation, step sizes). Default `false`.
     pub verbose: bool,
+    /// In a cold solve, where the exact Hessian is not positive definite on the null space
+    /// of the linearised dynamics, first try the cost's own Hessian alone (the curvature
+    /// of the dynamics and constraints dropped: a Gauss-Newton-like step) and regularise
+    /// only when that fails too; stages whose problem does not supply
+    /// [`crate::ocp::Ocp::stage_cost_derivatives`] keep their exact Hessian. Far from the
+    /// solution the regularised exact Hessian takes short steps: a cold seed MPC with
+    /// N = 300 takes 29 iterations with the fallback and 80 without, the pendulum
+    /// swing-up 23 and 26. Warm starts keep the regularised exact Hessian. Default `true`.
+    pub cost_hessian_fallback: bool,
 }
 
 impl Default for SolverSettings {
@@ -72,6 +81,7 @@ impl Default for SolverSettings {
             warm_multiplier_floor: 1e-5,
             path_penalty: 1e4,
             verbose: false,
+            cost_hessian_fallback: true,
         }
     }
 }
