@@ -5,8 +5,8 @@ Model (acados ``pendulum_model.py``): M = 1, m = 0.1, g = 9.81, l = 0.8, state
 [p, theta, v, omega], control [F]. N = 20, Tf = 1 s, one RK4 step per interval,
 |F| <= 80, x0 = [0, pi, 0, 0]; cost ``0.5 dt (x'Qx + u'Ru)`` per stage plus
 ``0.5 x_N'Q x_N``, Q = 2 diag(1e3, 1e3, 1e-2, 1e-2), R = 2e-2. Cold start: every
-state x0, every control 0. Decision vector stage-wise [X_0, U_0, ..., X_N]
-(X_0 fixed by its bounds), so fatrop sees the OCP structure.
+state x0, every control 0. Decision vector stage-wise [X_0, U_0, ..., X_N] and
+constraints in stage order, so fatrop sees the OCP structure.
 """
 
 from __future__ import annotations
@@ -46,40 +46,46 @@ def rk4(x, u):
 
 
 class Problem:
-    """The swing-up NLP with the first state a parameter (fixed through its bounds)."""
+    """The swing-up NLP, parameter x0; constraints in stage order (X_0 = x0, then the gap
+    X_{k+1} - F(X_k, U_k) of each stage), as fatrop's structure detection wants them."""
 
     def __init__(self, solver: str, tol: float):
         from generate import ipopt_options
 
-        X = [ca.MX.sym(f"x{k}", 4) for k in range(N + 1)]
-        U = [ca.MX.sym(f"u{k}", 1) for k in range(N)]
-        w, g, f = [], [], 0
+        X = ca.SX.sym("X", 4, N + 1)
+        U = ca.SX.sym("U", 1, N)
+        x0 = ca.SX.sym("x0", 4)
+        q = ca.DM(Q)
+        w, f = [], 0
+        g = [X[:, 0] - x0]
         for k in range(N):
-            w += [X[k], U[k]]
-            f += 0.5 * DT * (ca.sumsqr(ca.sqrt(ca.DM(Q)) * X[k]) + R * U[k] ** 2)
-            g.append(rk4(X[k], U[k]) - X[k + 1])
-        w.append(X[N])
-        f += 0.5 * ca.sumsqr(ca.sqrt(ca.DM(Q)) * X[N])
-        nlp = {"x": ca.vertcat(*w), "f": f, "g": ca.vertcat(*g)}
+            w += [X[:, k], U[:, k]]
+            f += 0.5 * DT * (ca.dot(q, X[:, k] ** 2) + R * U[0, k] ** 2)
+            g.append(X[:, k + 1] - rk4(X[:, k], U[:, k]))
+        w.append(X[:, N])
+        f += 0.5 * ca.dot(q, X[:, N] ** 2)
+        nlp = {"x": ca.vertcat(*w), "f": f, "g": ca.vertcat(*g), "p": x0}
         if solver == "ipopt":
             opts = ipopt_options(tol)
         else:
-            opts = {"structure_detection": "auto", "expand": True, "equality": [True] * (4 * N),
-                    "print_time": False, "fatrop": {"print_level": 0, "tol": tol, "max_iter": 3000}}
+            opts = {"structure_detection": "auto", "expand": True,
+                    "equality": [True] * (4 * (N + 1)), "print_time": False,
+                    "fatrop": {"print_level": 0, "tol": tol, "max_iter": 3000}}
         self.solver = ca.nlpsol("pendulum", solver, nlp, opts)
         self.name = solver
 
-    def bounds(self, x0):
-        lb, ub = list(x0) + [-F_MAX], list(x0) + [F_MAX]
-        for _ in range(1, N):
+    @staticmethod
+    def bounds():
+        lb, ub = [], []
+        for _ in range(N):
             lb += [-math.inf] * 4 + [-F_MAX]
             ub += [math.inf] * 4 + [F_MAX]
         return lb + [-math.inf] * 4, ub + [math.inf] * 4
 
     def solve(self, x0, w0):
-        lb, ub = self.bounds(x0)
+        lb, ub = self.bounds()
         t0 = time.perf_counter()
-        sol = self.solver(x0=w0, lbx=lb, ubx=ub, lbg=0, ubg=0)
+        sol = self.solver(x0=w0, p=x0, lbx=lb, ubx=ub, lbg=0, ubg=0)
         elapsed = time.perf_counter() - t0
         st = self.solver.stats()
         return sol, st, elapsed
@@ -149,7 +155,7 @@ def check(d):
         "x0": np.abs(xs[0] - np.array(X0)).max(),
     }
     return c, (c["objective_diff"] < 1e-12 and c["dynamics"] < 1e-12
-               and c["bound_violation"] == 0.0 and c["x0"] == 0.0)
+               and c["bound_violation"] == 0.0 and c["x0"] < 1e-12)
 
 
 def bench(log, repeats=21, steps=100, tol=1e-8):
