@@ -1,0 +1,217 @@
+//! Evaluation of values, first derivatives and the Newton Hessian at the current iterate
+//! (problem-supplied derivatives where the problem has them, automatic ones otherwise).
+
+use super::*;
+
+impl<const NX: usize, const NU: usize> Solver<NX, NU> {
+    /// Evaluates values, first derivatives and the Newton Hessian at the current iterate.
+    /// Returns `false` when anything is not finite.
+    pub(super) fn evaluate<P: Ocp<NX, NU>>(
+        &mut self,
+        problem: &P,
+        n: usize,
+        mode: HessianMode,
+    ) -> bool {
+        let m = self.num_path;
+        let mut ok = true;
+        for k in 0..=n {
+            let x = self.iterate.state(k);
+            let range = k * m..(k + 1) * m;
+            let zk = &self.iterate.z[range.clone()];
+            let st = &mut self.stages[k];
+            if k < n {
+                let u = self.iterate.control(k);
+                let mut cd = CostDerivatives::default();
+                let own_cost = problem.stage_cost_derivatives(k, &x, &u, &mut cd);
+                let lam_next: [f64; NX] = match mode {
+                    HessianMode::Exact => self.iterate.lam[k + 1].into(),
+                    HessianMode::GaussNewton => [0.0; NX],
+                };
+                let dynamics = if own_cost {
+                    problem.dynamics_derivatives(k, &x, &u, &lam_next)
+                } else {
+                    None
+                };
+                let mut d = match (mode, dynamics) {
+                    (_, Some(dd)) => {
+                        let mut h = StageHessian::default();
+                        let gn = mode == HessianMode::GaussNewton
+                            && problem.gauss_newton_stage(k, &x, &u, &mut h);
+                        let (hxx, hux, huu) = if gn {
+                            (h.xx, h.ux, h.uu)
+                        } else if mode == HessianMode::GaussNewton {
+                            (cd.hessian.xx, cd.hessian.ux, cd.hessian.uu)
+                        } else {
+                            (
+                                dd.hxx + cd.hessian.xx,
+                                dd.hux + cd.hessian.ux,
+                                dd.huu + cd.hessian.uu,
+                            )
+                        };
+                        StageDerivatives {
+                            f: dd.f,
+                            a: dd.a,
+                            b: dd.b,
+                            cost: cd.value,
+                            gx: cd.grad_x,
+                            gu: cd.grad_u,
+                            hxx,
+                            hux,
+                            huu,
+                        }
+                    }
+                    (HessianMode::Exact, None) => {
+                        stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1], !own_cost)
+                    }
+                    (HessianMode::GaussNewton, None) => {
+                        let mut d = stage_first_order(problem, k, &x, &u, !own_cost);
+                        let mut h = StageHessian::default();
+                        if problem.gauss_newton_stage(k, &x, &u, &mut h) {
+                            d.hxx = h.xx;
+                            d.hux = h.ux;
+                            d.huu = h.uu;
+                        } else if own_cost {
+                            d.hxx = cd.hessian.xx;
+                            d.hux = cd.hessian.ux;
+                            d.huu = cd.hessian.uu;
+                        } else {
+                            let so = second_order(&StageCost { problem, k }, &x, &u);
+                            d.hxx = so.hxx;
+                            d.hux = so.hux;
+                            d.huu = so.huu;
+                        }
+                        d
+                    }
+                };
+                if own_cost && dynamics.is_none() {
+                    d.cost = cd.value;
+                    d.gx = cd.grad_x;
+                    d.gu = cd.grad_u;
+                    if mode == HessianMode::Exact {
+                        d.hxx += cd.hessian.xx;
+                        d.hux += cd.hessian.ux;
+                        d.huu += cd.hessian.uu;
+                    }
+                }
+                st.f = d.f;
+                st.a = d.a;
+                st.b = d.b;
+                st.c = d.f - self.iterate.x[k + 1];
+                st.cost = d.cost;
+                st.grad_x = d.gx;
+                st.grad_u = d.gu;
+                st.hxx = d.hxx;
+                st.hux = d.hux;
+                st.huu = d.huu;
+                st.cost_hessian = own_cost.then_some((cd.hessian.xx, cd.hessian.ux, cd.hessian.uu));
+                if m > 0 {
+                    constraint_jacobians(
+                        problem,
+                        k,
+                        &x,
+                        Some(&u),
+                        &mut self.path.g[range.clone()],
+                        &mut self.path.gx[range.clone()],
+                        &mut self.path.gu[range.clone()],
+                    );
+                    if mode == HessianMode::Exact {
+                        let so = second_order(&ConstraintLagrangian { problem, k, z: zk }, &x, &u);
+                        st.hxx += so.hxx;
+                        st.hux += so.hux;
+                        st.huu += so.huu;
+                    }
+                }
+            } else {
+                st.f = SVector::zeros();
+                st.c = SVector::zeros();
+                let mut no_u = [SVector::<f64, NU>::zeros(); MAX_PATH_CONSTRAINTS];
+                constraint_jacobians::<P, NX, NU>(
+                    problem,
+                    k,
+                    &x,
+                    None,
+                    &mut self.path.g[range.clone()],
+                    &mut self.path.gx[range.clone()],
+                    &mut no_u[..m],
+                );
+                self.path.gu[range.clone()]
+                    .iter_mut()
+                    .for_each(|v| *v = SVector::zeros());
+                let mut cd = CostDerivatives::<NX, NU>::default();
+                if problem.terminal_cost_derivatives(&x, &mut cd) {
+                    st.cost = cd.value;
+                    st.grad_x = cd.grad_x;
+                    let mut hg = SMatrix::<f64, NX, NX>::zeros();
+                    st.hxx = if mode == HessianMode::GaussNewton
+                        && problem.gauss_newton_terminal(&x, &mut hg)
+                    {
+                        hg
+                    } else {
+                        cd.hessian.xx
+                    };
+                    if mode == HessianMode::Exact && m > 0 {
+                        let lag = TerminalLagrangian::<P, NU> {
+                            problem,
+                            k,
+                            cost_weight: 0.0,
+                            z: zk,
+                        };
+                        st.hxx += second_order_x(&lag, &x).2;
+                    }
+                } else {
+                    match mode {
+                        HessianMode::Exact => {
+                            let lag = TerminalLagrangian::<P, NU> {
+                                problem,
+                                k,
+                                cost_weight: 1.0,
+                                z: zk,
+                            };
+                            let (mut value, mut gx, h) = second_order_x(&lag, &x);
+                            for i in 0..m {
+                                gx -= self.path.gx[k * m + i] * zk[i];
+                                value -= self.path.g[k * m + i] * zk[i];
+                            }
+                            st.cost = value;
+                            st.grad_x = gx;
+                            st.hxx = h;
+                        }
+                        HessianMode::GaussNewton => {
+                            let cost = TerminalCost::<P, NU> { problem };
+                            let (value, gx, h) = second_order_x(&cost, &x);
+                            st.cost = value;
+                            st.grad_x = gx;
+                            let mut hg = SMatrix::<f64, NX, NX>::zeros();
+                            st.hxx = if problem.gauss_newton_terminal(&x, &mut hg) {
+                                hg
+                            } else {
+                                h
+                            };
+                        }
+                    }
+                }
+                st.grad_u = SVector::zeros();
+                st.hux = SMatrix::zeros();
+                st.huu = SMatrix::zeros();
+                st.cost_hessian = (m == 0).then_some((st.hxx, st.hux, st.huu));
+            }
+            ok &= st.cost.is_finite()
+                && st.f.iter().all(|v| v.is_finite())
+                && st.a.iter().all(|v| v.is_finite())
+                && st.b.iter().all(|v| v.is_finite())
+                && st.grad_x.iter().all(|v| v.is_finite())
+                && st.grad_u.iter().all(|v| v.is_finite())
+                && st.hxx.iter().all(|v| v.is_finite())
+                && st.hux.iter().all(|v| v.is_finite())
+                && st.huu.iter().all(|v| v.is_finite());
+        }
+        let range = 0..(n + 1) * m;
+        ok && self.path.g[range.clone()].iter().all(|v| v.is_finite())
+            && self.path.gx[range.clone()]
+                .iter()
+                .all(|v| v.iter().all(|e| e.is_finite()))
+            && self.path.gu[range]
+                .iter()
+                .all(|v| v.iter().all(|e| e.is_finite()))
+    }
+}

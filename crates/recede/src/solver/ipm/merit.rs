@@ -1,0 +1,265 @@
+//! Filter line-search quantities: the log-barrier sum, the barrier objective and
+//! constraint violation of the current and trial points, and the accepted step.
+
+use super::*;
+
+impl<const NX: usize, const NU: usize> Solver<NX, NU> {
+    /// The sum of `ln(distance to bounds)` (and of `ln s`) at a primal point: the barrier
+    /// term is `-mu` times it.
+    pub(super) fn log_barrier(
+        &self,
+        n: usize,
+        x: impl Fn(usize) -> SVector<f64, NX>,
+        u: impl Fn(usize) -> SVector<f64, NU>,
+        s: &[f64],
+        e: &[f64],
+    ) -> f64 {
+        let mut log = LogSum::default();
+        for k in 0..=n {
+            let st = &self.stages[k];
+            let xk = x(k);
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    log.push(xk[i] - st.lo_x[i]);
+                }
+                if st.hi_x[i].is_finite() {
+                    log.push(st.hi_x[i] - xk[i]);
+                }
+            }
+            if k < n {
+                let uk = u(k);
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        log.push(uk[i] - st.lo_u[i]);
+                    }
+                    if st.hi_u[i].is_finite() {
+                        log.push(st.hi_u[i] - uk[i]);
+                    }
+                }
+            }
+        }
+        for &sj in &s[..(n + 1) * self.num_path] {
+            log.push(sj);
+        }
+        if self.settings.path_penalty.is_finite() {
+            for &ej in &e[..(n + 1) * self.num_path] {
+                log.push(ej);
+            }
+        }
+        log.total()
+    }
+
+    /// Barrier objective and l1 constraint violation at the current iterate.
+    pub(super) fn current_merit(&self, n: usize, mu: f64) -> (f64, f64) {
+        let m = self.num_path;
+        let mut cost = 0.0;
+        let mut viol = 0.0;
+        for k in 0..=n {
+            let st = &self.stages[k];
+            cost += st.cost;
+            if k < n {
+                viol += st.c.lp_norm(1);
+            }
+        }
+        let rho = self.settings.path_penalty;
+        for j in 0..(n + 1) * m {
+            viol += (self.path.g[j] + self.iterate.s[j] - self.iterate.e[j]).abs();
+            if rho.is_finite() {
+                cost += rho * self.iterate.e[j];
+            }
+        }
+        if let Some((c, log, v)) = self.merit_cache {
+            return (c - mu * log, v);
+        }
+        let it = &self.iterate;
+        let log = self.log_barrier(n, |k| it.x[k], |k| it.u[k], &it.s, &it.e);
+        (cost - mu * log, viol)
+    }
+
+    /// Sets the trial point at step `alpha` and returns its barrier objective and l1
+    /// constraint violation (infinite when not finite).
+    pub(super) fn trial_merit<P: Ocp<NX, NU>>(
+        &mut self,
+        problem: &P,
+        n: usize,
+        alpha: f64,
+        mu: f64,
+    ) -> (f64, f64) {
+        let m = self.num_path;
+        for k in 0..=n {
+            let st = &mut self.stages[k];
+            st.x_trial = self.iterate.x[k] + st.dx * alpha;
+            if k < n {
+                st.u_trial = self.iterate.u[k] + st.du * alpha;
+            }
+        }
+        let rho = self.settings.path_penalty;
+        let mut cost = 0.0;
+        for j in 0..(n + 1) * m {
+            self.path.s_trial[j] = self.iterate.s[j] + self.path.ds[j] * alpha;
+            self.path.e_trial[j] = self.iterate.e[j] + self.path.de[j] * alpha;
+            if rho.is_finite() {
+                cost += rho * self.path.e_trial[j];
+            }
+        }
+        let mut viol = 0.0;
+        let mut g = [0.0; MAX_PATH_CONSTRAINTS];
+        for k in 0..=n {
+            let x: [f64; NX] = self.stages[k].x_trial.into();
+            if k < n {
+                let u: [f64; NU] = self.stages[k].u_trial.into();
+                cost += problem.stage_cost(k, &x, &u);
+                let f = problem.dynamics(k, &x, &u);
+                let next = &self.stages[k + 1].x_trial;
+                for i in 0..NX {
+                    viol += (f[i] - next[i]).abs();
+                }
+                problem.path_constraints(k, &x, Some(&u), &mut g[..m]);
+            } else {
+                cost += problem.terminal_cost(&x);
+                problem.path_constraints(k, &x, None, &mut g[..m]);
+            }
+            for i in 0..m {
+                viol += (g[i] + self.path.s_trial[k * m + i] - self.path.e_trial[k * m + i]).abs();
+            }
+        }
+        let stages = &self.stages;
+        let log = self.log_barrier(
+            n,
+            |k| stages[k].x_trial,
+            |k| stages[k].u_trial,
+            &self.path.s_trial,
+            &self.path.e_trial,
+        );
+        self.last_trial = (cost, log, viol);
+        let phi = cost - mu * log;
+        if phi.is_nan() || viol.is_nan() {
+            (f64::INFINITY, f64::INFINITY)
+        } else {
+            (phi, viol)
+        }
+    }
+
+    /// Moves to the trial point (primal step `alpha`, costates likewise, bound and path
+    /// multipliers with `alpha_dual`) and keeps multipliers near their barrier values.
+    pub(super) fn accept(&mut self, n: usize, alpha: f64, alpha_dual: f64, mu: f64) -> f64 {
+        let mut primal_norm = 0.0_f64;
+        let m = self.num_path;
+        let it = &mut self.iterate;
+        let clamp =
+            |z: f64, d: f64| -> f64 { z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d)) };
+        for k in 0..=n {
+            let st = &self.stages[k];
+            it.x[k] += st.dx * alpha;
+            primal_norm = primal_norm.max(it.x[k].amax());
+            let lam = it.lam[k];
+            it.lam[k] = lam + (st.lam_new - lam) * alpha;
+            for i in 0..NX {
+                if st.lo_x[i].is_finite() {
+                    let z = it.zl_x[k][i] + alpha_dual * st.dzl_x[i];
+                    it.zl_x[k][i] = clamp(z, it.x[k][i] - st.lo_x[i]);
+                }
+                if st.hi_x[i].is_finite() {
+                    let z = it.zu_x[k][i] + alpha_dual * st.dzu_x[i];
+                    it.zu_x[k][i] = clamp(z, st.hi_x[i] - it.x[k][i]);
+                }
+            }
+            if k < n {
+                it.u[k] += st.du * alpha;
+                primal_norm = primal_norm.max(it.u[k].amax());
+                for i in 0..NU {
+                    if st.lo_u[i].is_finite() {
+                        let z = it.zl_u[k][i] + alpha_dual * st.dzl_u[i];
+                        it.zl_u[k][i] = clamp(z, it.u[k][i] - st.lo_u[i]);
+                    }
+                    if st.hi_u[i].is_finite() {
+                        let z = it.zu_u[k][i] + alpha_dual * st.dzu_u[i];
+                        it.zu_u[k][i] = clamp(z, st.hi_u[i] - it.u[k][i]);
+                    }
+                }
+            }
+        }
+        let rho = self.settings.path_penalty;
+        for j in 0..(n + 1) * m {
+            it.s[j] += alpha * self.path.ds[j];
+            let mut z = clamp(it.z[j] + alpha_dual * self.path.dz[j], it.s[j]);
+            if rho.is_finite() {
+                it.e[j] += alpha * self.path.de[j];
+                // The same safeguard for the elastic slack's multiplier rho - z.
+                z = rho - clamp(rho - z, it.e[j]);
+                z = z.clamp(f64::MIN_POSITIVE, rho * (1.0 - f64::EPSILON));
+            }
+            it.z[j] = z;
+        }
+        primal_norm
+    }
+
+    /// Filter line search (Waechter & Biegler 2006) along the step in the workspace: a
+    /// trial point is acceptable when it reduces the constraint violation or the barrier
+    /// objective enough and is not dominated by an earlier iterate. Leaves the last trial
+    /// point in the workspace.
+    pub(super) fn line_search<P: Ocp<NX, NU>>(
+        &mut self,
+        problem: &P,
+        n: usize,
+        mu: f64,
+        dirs: &Directions,
+        limits: &mut FilterLimits,
+        info: &mut SolveInfo,
+    ) -> LineStep {
+        // Filter line search (Waechter & Biegler 2006): a trial point is acceptable when it
+        // reduces the constraint violation or the barrier objective enough and is not
+        // dominated by an earlier iterate.
+        let (phi0, theta0) = self.current_merit(n, mu);
+        if limits.theta_max.is_nan() {
+            limits.theta_max = 1e4 * theta0.max(1.0);
+            limits.theta_min = 1e-4 * theta0.max(1.0);
+        }
+        let slope = dirs.slope;
+        let mut alpha = dirs.alpha_primal;
+        let mut accepted = false;
+        let mut f_type = false;
+        let slack = 10.0 * f64::EPSILON * phi0.abs().max(1.0);
+        for _ in 0..MAX_BACKTRACKS {
+            info.line_search_trials += 1;
+            let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
+            let in_filter = theta > limits.theta_max
+                || self.filter.iter().any(|&(tj, pj)| {
+                    theta >= (1.0 - GAMMA_THETA) * tj && phi >= pj - GAMMA_PHI * tj
+                });
+            if phi.is_finite() && theta.is_finite() && !in_filter {
+                let switching = slope < 0.0
+                    && alpha * (-slope).powf(S_PHI) > DELTA_SWITCH * theta0.powf(S_THETA);
+                if theta0 <= limits.theta_min && switching {
+                    if phi <= phi0 + ARMIJO * alpha * slope + slack {
+                        accepted = true;
+                        f_type = true;
+                        break;
+                    }
+                } else if theta <= (1.0 - GAMMA_THETA) * theta0
+                    || phi <= phi0 - GAMMA_PHI * theta0 + slack
+                {
+                    accepted = true;
+                    break;
+                }
+            }
+            alpha *= 0.5;
+        }
+        if accepted && !f_type {
+            self.filter
+                .push(((1.0 - GAMMA_THETA) * theta0, phi0 - GAMMA_PHI * theta0));
+        }
+        if !accepted {
+            // Keep the last (tiny) trial point only if it is finite.
+            let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
+            if !phi.is_finite() || !theta.is_finite() {
+                alpha = 0.0;
+            }
+        }
+        LineStep {
+            alpha,
+            accepted,
+            f_type,
+        }
+    }
+}
