@@ -10,11 +10,12 @@ use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
 use recede::mhe::Mhe;
-use recede::model::{wrap_angle, Discretized, Integrator, Measurement, RangeBearing, Unicycle};
+use recede::model::{measure, wrap_angle, Discretized, Integrator, RangeBearing, Unicycle};
 use recede::mpc::Mpc;
 use recede::ocp::{Bounds, EstimationOcp, TrackingOcp};
+use recede::scenario::run;
 use recede::scenario::{EstimatorKind, Scenario, Startup};
-use recede::sim::{run, LoopSettings, RunOutput};
+use recede::sim::{LoopSettings, RunOutput};
 use recede::solver::{SolveStatus, Solver, SolverSettings};
 
 const MODEL: Discretized<Unicycle> = Discretized {
@@ -121,7 +122,7 @@ fn a_first_state_outside_the_state_bounds_is_infeasible() {
 #[test]
 fn a_goal_outside_the_bounds_is_a_scenario_error_and_a_solvable_problem() {
     let mut s = Scenario::builtin("seed").unwrap();
-    s.goal = [5.0, 3.5, 0.0];
+    s.goal = vec![5.0, 3.5, 0.0];
     let err = s.validate().unwrap_err();
     assert!(
         err.to_string().starts_with("goal[0]: 5 is outside [-4, 4]"),
@@ -142,29 +143,30 @@ fn a_goal_outside_the_bounds_is_a_scenario_error_and_a_solvable_problem() {
 #[test]
 fn the_mhe_masks_a_bearing_at_zero_range_and_survives_nan_measurements() {
     let sensor = RangeBearing::default();
-    let mut ocp = EstimationOcp::new(MODEL, sensor, [1000.0, 38.0], [1000.0, 38.0]);
+    let mut ocp =
+        EstimationOcp::new(MODEL, sensor.clone(), &[1000.0, 38.0], [1000.0, 38.0]).unwrap();
     ocp.state_bounds = Bounds::new([-4.0, -4.0, -PI / 2.0], [4.0, 4.0, PI / 2.0]);
     let mut mhe = Mhe::new(ocp, 5, [0.0, 0.0, 0.0], SolverSettings::default()).unwrap();
     // At the sensor: zero range, a bearing with no value.
-    mhe.push_first([0.0, 0.7]);
+    mhe.push_first(&[0.0, 0.7]).unwrap();
     let mut x = [0.0, 0.0, 0.0];
     for k in 0..8 {
         let u = [0.3, 0.1];
         x = MODEL.step(&x, &u);
-        let y = sensor.measure(&x);
-        mhe.push(u, y);
+        let y = measure(&sensor, &x);
+        mhe.push(u, &y).unwrap();
         let out = mhe.solve(None);
         assert!(out.estimate.iter().all(|v| v.is_finite()), "step {k}");
         assert_eq!(out.info.status, SolveStatus::Converged, "step {k}");
         if k < 5 {
             // Until the window slides past it, the first measurement's bearing is masked.
-            assert_eq!(mhe.problem().masks[0], [true, false], "step {k}");
+            assert_eq!(mhe.problem().mask(0), [true, false], "step {k}");
         }
     }
     assert!((mhe.estimate()[0] - x[0]).hypot(mhe.estimate()[1] - x[1]) < 1e-3);
     // A NaN range: the solve reports it and the estimate is the model prediction.
     let before = mhe.estimate();
-    mhe.push([0.3, 0.1], [f64::NAN, 0.2]);
+    mhe.push([0.3, 0.1], &[f64::NAN, 0.2]).unwrap();
     let out = mhe.solve(None);
     assert_eq!(out.info.status, SolveStatus::NonFinite);
     assert!(out.fallback);
@@ -256,8 +258,8 @@ fn a_goal_heading_of_pi_is_reached_from_minus_pi_without_a_turn() {
         s.estimator.kind = kind;
         s.estimator.startup = Startup::Growing;
         // Facing -x, the goal 1.5 m ahead with the heading written the other way round.
-        s.start = [3.0, 1.0, -PI];
-        s.goal = [1.5, 1.0, PI];
+        s.start = vec![3.0, 1.0, -PI];
+        s.goal = vec![1.5, 1.0, PI];
         let out = run_ok(&s, 5);
         assert!(out.summary.reached_goal, "{kind:?}: {}", describe(&out));
         // -pi and pi are the same heading: the robot never turns around.
@@ -285,8 +287,8 @@ fn a_goal_behind_the_sensor_is_reached() {
         s.estimator.startup = Startup::Growing;
         // Behind the sensor, on the bearing's branch cut (bearing near +-pi): the seed's
         // atan(py / px) would put it in front, and the bearing noise wraps around.
-        s.start = [0.5, 0.5, PI / 2.0];
-        s.goal = [-2.0, 0.0, PI];
+        s.start = vec![0.5, 0.5, PI / 2.0];
+        s.goal = vec![-2.0, 0.0, PI];
         let out = run_ok(&s, 9);
         assert!(out.summary.reached_goal, "{kind:?}: {}", describe(&out));
         assert!(

@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use recede::scenario::{ReferenceKind, Scenario, DEFAULT_SCENARIO};
-use recede::sim::noise::{self, NoiseSource};
+use recede::noise;
+use recede::scenario::{self as scenarios, ReferenceKind, Scenario, DEFAULT_SCENARIO};
 use recede::sim::record::{RunSummary, StepRecord};
-use recede::sim::{self, LoopSettings, RunOutput, SimError};
+use recede::sim::{LoopSettings, RunOutput, SimError};
 use recede_cli::report::{self, ReportContext};
 
 use super::error::CliError;
@@ -55,8 +55,8 @@ pub struct RunArgs {
 
     /// Replace the run folder if it exists.
     ///
-    /// Only an empty folder or an earlier run folder (one with a summary.json) is ever
-    /// replaced, and only once the new run is complete.
+    /// Only an empty folder or a folder recede wrote (its .recede-manifest lists every file
+    /// in it, unchanged) is ever replaced, and only once the new run is complete.
     #[arg(long)]
     pub force: bool,
 
@@ -98,10 +98,12 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     // Every input is checked before anything runs or is written.
     let loaded = source::load(&args.scenario)?;
     let scenario = &loaded.scenario;
+    super::preflight::check_resources(scenario, 1, 1, !args.no_plots)?;
+    let simulation = scenarios::build(scenario, &LoopSettings::default()).map_err(build_error)?;
+    let channels = simulation.noise_channels();
     let (mut noise_source, origin) = match &args.noise {
         Some(path) => {
-            let replay = NoiseSource::replay_file(path)
-                .map_err(|e| CliError::bad_input(format!("--noise: {e}")))?;
+            let replay = source::replay_noise(path, scenario, &channels)?;
             let file = path.display().to_string();
             (replay, NoiseOrigin::Replay { file })
         }
@@ -122,7 +124,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
     let progress = Progress::new();
     progress.say(&format!("running {} ...", scenario.name));
     let started = Instant::now();
-    let result = sim::run(scenario, &mut noise_source, &LoopSettings::default());
+    let result = simulation.run(&mut noise_source);
     let loop_s = started.elapsed().as_secs_f64();
     let output = result.map_err(|e| {
         progress.clear();
@@ -186,6 +188,14 @@ pub fn default_folder(name: &str, origin: &NoiseOrigin) -> PathBuf {
     Path::new("runs").join(leaf)
 }
 
+/// An error while building the loop (before anything runs).
+pub fn build_error(e: SimError) -> CliError {
+    match e {
+        e @ (SimError::Estimator(_) | SimError::Noise(_)) => CliError::bad_input(e.to_string()),
+        e @ SimError::Settings(_) => CliError::failure(e.to_string()),
+    }
+}
+
 fn sim_error(e: SimError, origin: &NoiseOrigin) -> CliError {
     match (e, origin) {
         (SimError::Noise(n), NoiseOrigin::Replay { file }) => {
@@ -209,11 +219,14 @@ fn write_folder(
 ) -> Result<PathBuf, CliError> {
     let scenario = &loaded.scenario;
     let staged = destination.stage()?;
-    staged.write("steps.csv", output::steps_csv(&output.steps))?;
+    staged.write("steps.csv", output::steps_csv(&output.names, &output.steps))?;
     if timing.is_some() {
         staged.write("timing.csv", output::timing_csv(&output.steps))?;
     }
-    staged.write("noise.csv", noise::to_csv_string(&output.noise))?;
+    staged.write(
+        "noise.csv",
+        noise::to_csv_string(&output.noise_channels, &output.noise),
+    )?;
     staged.write("scenario.toml", &loaded.text)?;
     if !args.no_plots {
         let ctx = report_context(loaded, origin, output);
@@ -274,7 +287,7 @@ fn report_context(
     ReportContext {
         scenario_name: s.name.clone(),
         dt: s.dt,
-        goal: s.goal,
+        goal: planar_goal(s),
         robot_diameter: s.robot_diameter,
         obstacles: s
             .obstacles
@@ -286,8 +299,8 @@ fn report_context(
             })
             .collect(),
         reference_path,
-        control_lower: s.mpc.control_lower,
-        control_upper: s.mpc.control_upper,
+        control_lower: first_two(&s.mpc.control_lower, f64::NEG_INFINITY),
+        control_upper: first_two(&s.mpc.control_upper, f64::INFINITY),
         scenario_toml: loaded.text.clone(),
         summary_rows: vec![
             ("scenario source".into(), source),
@@ -303,6 +316,27 @@ fn report_context(
             ("recede version".into(), env!("CARGO_PKG_VERSION").into()),
         ],
     }
+}
+
+/// The goal's planar pose `[x, y, heading]` (NaN where the model has none) for the figures.
+fn planar_goal(s: &Scenario) -> [f64; 3] {
+    match s.model_info().pose {
+        Some(p) => [
+            s.goal[p.x],
+            s.goal[p.y],
+            p.heading.map_or(f64::NAN, |h| s.goal[h]),
+        ],
+        None => [f64::NAN; 3],
+    }
+}
+
+/// The first two entries of `v`, `missing` where it has fewer (the controls figure draws
+/// two controls).
+fn first_two(v: &[f64], missing: f64) -> [f64; 2] {
+    [
+        v.first().copied().unwrap_or(missing),
+        v.get(1).copied().unwrap_or(missing),
+    ]
 }
 
 /// A one-line status on stderr, only when both stdout and stderr are terminals.

@@ -182,7 +182,9 @@ pub(crate) fn plane_chart<'a, DB: DrawingBackend>(
         .y_label_area_size(s.u(Y_LABEL_AREA));
     let probe = builder.build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
     let dims = probe.plotting_area().dim_in_pixel();
+    let content = (common::sane_range(content.0), common::sane_range(content.1));
     let (xr, yr) = equal_aspect(content, pad, dims);
+    let (xr, yr) = (common::sane_range(xr), common::sane_range(yr));
     Ok(builder.build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?)
 }
 
@@ -513,9 +515,10 @@ impl Figure for PathFigure<'_> {
         let span = xr.end - xr.start;
         let r = robot_radius(self.ctx, span);
         if let Some(last) = self.steps.last() {
-            draw_robot(&mut chart, last.truth, r, None, palette::TRUTH, s)?;
+            let pose = [last.truth[0], last.truth[1], last.truth[2]];
+            draw_robot(&mut chart, pose, r, None, palette::TRUTH, s)?;
         }
-        let start = self.steps[0].truth;
+        let start = &self.steps[0].truth;
         if start[0].is_finite() && start[1].is_finite() {
             chart.draw_series(std::iter::once(Circle::new(
                 (start[0], start[1]),
