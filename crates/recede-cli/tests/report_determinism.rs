@@ -43,7 +43,7 @@ fn two_written_reports_are_byte_identical() {
 #[test]
 fn different_input_gives_different_figures() {
     let ctx = context();
-    let a = report::path::render_png(&ctx, &arc_run(30, [0.0, -0.3])).unwrap();
-    let b = report::path::render_png(&ctx, &arc_run(31, [0.0, -0.3])).unwrap();
+    let a = png("path", &ctx, &arc_run(30, [0.0, -0.3])).unwrap();
+    let b = png("path", &ctx, &arc_run(31, [0.0, -0.3])).unwrap();
     assert!(a != b);
 }

@@ -11,7 +11,7 @@ use report_support::*;
 fn expected_names() -> BTreeSet<String> {
     let mut names: BTreeSet<String> = report::FIGURES
         .iter()
-        .flat_map(|f| [format!("{f}.png"), format!("{f}.svg")])
+        .flat_map(|f| [format!("{}.png", f.name), format!("{}.svg", f.name)])
         .collect();
     names.insert("animation.gif".to_string());
     names.insert("index.html".to_string());
@@ -56,25 +56,17 @@ fn pngs_decode_with_the_documented_sizes() {
     let path_size = path::geometry(&ctx, &steps).unwrap().size;
     assert_eq!(path_size.0, path::WIDTH);
     let cases = [
-        (
-            "sensor",
-            sensor::render_png(&ctx, &steps).unwrap(),
-            sensor::SIZE,
-        ),
-        (
-            "states",
-            states::render_png(&ctx, &steps).unwrap(),
-            states::SIZE,
-        ),
-        ("path", path::render_png(&ctx, &steps).unwrap(), path_size),
+        ("sensor", png("sensor", &ctx, &steps).unwrap(), sensor::SIZE),
+        ("states", png("states", &ctx, &steps).unwrap(), states::SIZE),
+        ("path", png("path", &ctx, &steps).unwrap(), path_size),
         (
             "controls",
-            controls::render_png(&ctx, &steps).unwrap(),
+            png("controls", &ctx, &steps).unwrap(),
             controls::SIZE,
         ),
         (
             "solve_times",
-            solve_times::render_png(&ctx, &steps).unwrap(),
+            png("solve_times", &ctx, &steps).unwrap(),
             solve_times::SIZE,
         ),
     ];
@@ -103,25 +95,17 @@ fn svgs_parse_as_xml_with_the_documented_sizes() {
     let ctx = context();
     let path_size = path::geometry(&ctx, &steps).unwrap().size;
     let cases = [
-        (
-            "sensor",
-            sensor::render_svg(&ctx, &steps).unwrap(),
-            sensor::SIZE,
-        ),
-        (
-            "states",
-            states::render_svg(&ctx, &steps).unwrap(),
-            states::SIZE,
-        ),
-        ("path", path::render_svg(&ctx, &steps).unwrap(), path_size),
+        ("sensor", svg("sensor", &ctx, &steps).unwrap(), sensor::SIZE),
+        ("states", svg("states", &ctx, &steps).unwrap(), states::SIZE),
+        ("path", svg("path", &ctx, &steps).unwrap(), path_size),
         (
             "controls",
-            controls::render_svg(&ctx, &steps).unwrap(),
+            svg("controls", &ctx, &steps).unwrap(),
             controls::SIZE,
         ),
         (
             "solve_times",
-            solve_times::render_svg(&ctx, &steps).unwrap(),
+            svg("solve_times", &ctx, &steps).unwrap(),
             solve_times::SIZE,
         ),
     ];
@@ -256,7 +240,7 @@ fn a_tracking_scenario_with_a_wide_plane_keeps_equal_scales() {
     let sy = f64::from(geo.y_pixels.1 - geo.y_pixels.0) / (geo.y_range.1 - geo.y_range.0);
     assert!((sx - sy).abs() / sx < 0.01, "scales {sx} vs {sy}");
     assert!(geo.x_range.0 < 0.0 && geo.x_range.1 > 12.0);
-    let (w, h, _) = decode_png(&path::render_png(&ctx, &steps).unwrap());
+    let (w, h, _) = decode_png(&png("path", &ctx, &steps).unwrap());
     assert_eq!((w, h), geo.size);
     assert!(h < w, "a wide plane gives a wide figure: {w} x {h}");
 }

@@ -46,7 +46,7 @@ fn written_report(name: &str, n: usize) -> std::path::PathBuf {
 fn the_page_inlines_every_figure_and_the_animation() {
     let dir = written_report("report_html_inline", 40);
     let page = std::fs::read_to_string(dir.join("index.html")).unwrap();
-    for stem in report::FIGURES {
+    for stem in report::FIGURES.iter().map(|f| f.name) {
         let src = src_of(&page, &format!("img-{stem}"));
         let b64 = src
             .strip_prefix("data:image/png;base64,")

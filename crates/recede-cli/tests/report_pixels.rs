@@ -15,7 +15,7 @@ fn the_path_figure_draws_the_truth_where_it_was() {
     let steps = arc_run(80, [0.0, -0.3]);
     let ctx = context();
     let geo = path::geometry(&ctx, &steps).unwrap();
-    let (w, h, img) = decode_png(&path::render_png(&ctx, &steps).unwrap());
+    let (w, h, img) = decode_png(&png("path", &ctx, &steps).unwrap());
     assert_eq!((w, h), geo.size);
     let truth = rgb(palette::TRUTH);
     let estimate = rgb(palette::ESTIMATE);
@@ -68,7 +68,7 @@ fn the_path_figure_fills_the_obstacle_and_marks_the_goal() {
     let steps = arc_run(40, [0.0, -0.3]);
     let ctx = context();
     let geo = path::geometry(&ctx, &steps).unwrap();
-    let (w, _, img) = decode_png(&path::render_png(&ctx, &steps).unwrap());
+    let (w, _, img) = decode_png(&png("path", &ctx, &steps).unwrap());
     let o = ctx.obstacles[0];
     let (cx, cy) = geo.to_pixel(o.x, o.y);
     assert_eq!(pixel(&img, w, cx, cy), rgb(palette::OBSTACLE));

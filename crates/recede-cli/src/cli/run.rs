@@ -150,6 +150,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         dt: scenario.dt,
         goal_tolerance: scenario.goal_tolerance,
         loop_s,
+        estimator: report::estimator_label(&output.names.estimator),
     };
     let mut text = table::summary_table(&ctx, &output.summary);
     text.push_str(&format!("\nrun folder: {}", folder.display()));
@@ -284,9 +285,19 @@ fn report_context(
         Origin::Builtin(name) => format!("built-in {name}"),
         Origin::File(p) => p.display().to_string(),
     };
+    let info = s.model_info();
+    let sensors =
+        report::from_scenario::sensor_view(&s.sensor_list(), info.states.len(), info.pose);
     ReportContext {
         scenario_name: s.name.clone(),
         dt: s.dt,
+        names: output.names.clone(),
+        angle_outputs: sensors.angle_outputs,
+        sensor_title: sensors.title,
+        from_measurement: sensors.from_measurement,
+        pose: info.pose,
+        shape: report::from_scenario::robot_shape(&s.model, &info.states),
+        landmarks: sensors.landmarks,
         goal: planar_goal(s),
         robot_diameter: s.robot_diameter,
         obstacles: s
@@ -299,8 +310,8 @@ fn report_context(
             })
             .collect(),
         reference_path,
-        control_lower: first_two(&s.mpc.control_lower, f64::NEG_INFINITY),
-        control_upper: first_two(&s.mpc.control_upper, f64::INFINITY),
+        control_lower: s.mpc.control_lower.clone(),
+        control_upper: s.mpc.control_upper.clone(),
         scenario_toml: loaded.text.clone(),
         summary_rows: vec![
             ("scenario source".into(), source),
@@ -311,7 +322,11 @@ fn report_context(
             ),
             (
                 "horizons".into(),
-                format!("MPC N = {}, MHE N = {}", s.mpc.horizon, s.estimator.horizon),
+                if output.names.estimator == "mhe" {
+                    format!("MPC N = {}, MHE N = {}", s.mpc.horizon, s.estimator.horizon)
+                } else {
+                    format!("MPC N = {}", s.mpc.horizon)
+                },
             ),
             ("recede version".into(), env!("CARGO_PKG_VERSION").into()),
         ],
@@ -328,15 +343,6 @@ fn planar_goal(s: &Scenario) -> [f64; 3] {
         ],
         None => [f64::NAN; 3],
     }
-}
-
-/// The first two entries of `v`, `missing` where it has fewer (the controls figure draws
-/// two controls).
-fn first_two(v: &[f64], missing: f64) -> [f64; 2] {
-    [
-        v.first().copied().unwrap_or(missing),
-        v.get(1).copied().unwrap_or(missing),
-    ]
 }
 
 /// A one-line status on stderr, only when both stdout and stderr are terminals.

@@ -19,6 +19,8 @@ pub struct TableContext<'a> {
     pub goal_tolerance: f64,
     /// Wall-clock time of the closed loop, s.
     pub loop_s: f64,
+    /// The estimator that ran, as labelled (`MHE`, `EKF`).
+    pub estimator: String,
 }
 
 /// The table, ending in a newline.
@@ -107,13 +109,17 @@ pub fn summary_table(ctx: &TableContext<'_>, s: &RunSummary) -> String {
     if s.estimator_iterations.max > 0.0 || s.estimator_time.max > 0.0 {
         solve_row(
             &mut out,
-            "MHE",
+            &ctx.estimator,
             &s.estimator_time,
             &s.estimator_iterations,
             s.estimator_fallbacks,
         );
     } else {
-        let _ = writeln!(out, "  {:<6} (no estimator solve in this run)", "MHE");
+        let _ = writeln!(
+            out,
+            "  {:<6} (no estimator solve in this run)",
+            ctx.estimator
+        );
     }
     out
 }

@@ -24,7 +24,7 @@ use recede::sim::record::StepRecord;
 
 use super::common::{self, palette, DrawError, Glyph, LegendEntry, Scale, SUPERSAMPLE};
 use super::encode::{FixedPalette, TRANSPARENT};
-use super::path::{self as plane, PlotGeometry};
+use super::plane::{self, PlotGeometry};
 use super::{validate, ReportContext, ReportError, ANIMATION_FILE};
 
 /// Frame width in pixels; the height follows the plane's aspect ratio.
@@ -195,11 +195,8 @@ fn draw_frame<DB: DrawingBackend>(
     let yr = chart.y_range();
     let view = ((xr.start, xr.end), (yr.start, yr.end));
     let upto = &steps[..=k];
-    let est: Vec<(f64, f64)> = upto
-        .iter()
-        .map(|p| (p.estimate[0], p.estimate[1]))
-        .collect();
-    let truth: Vec<(f64, f64)> = upto.iter().map(|p| (p.truth[0], p.truth[1])).collect();
+    let est: Vec<(f64, f64)> = upto.iter().map(|p| ctx.xy(&p.estimate)).collect();
+    let truth: Vec<(f64, f64)> = upto.iter().map(|p| ctx.xy(&p.truth)).collect();
     let clip = |pts: Vec<(f64, f64)>| -> Vec<Vec<(f64, f64)>> {
         common::finite_runs(pts, None)
             .iter()
@@ -215,16 +212,17 @@ fn draw_frame<DB: DrawingBackend>(
     )?;
     let span = (xr.end - xr.start).max(yr.end - yr.start);
     let r = plane::robot_radius(ctx, span);
-    plane::draw_robot(
+    plane::draw_body(
         &mut chart,
-        [steps[k].truth[0], steps[k].truth[1], steps[k].truth[2]],
+        ctx,
+        &steps[k].truth,
         r,
         Some(palette::ROBOT),
         palette::TRUTH,
         s,
     )?;
     // The plan goes on top of the robot: it starts at the estimate, under the body.
-    let pred: Vec<(f64, f64)> = steps[k].predicted.iter().map(|p| (p[0], p[1])).collect();
+    let pred: Vec<(f64, f64)> = steps[k].predicted.iter().map(|p| ctx.xy(p)).collect();
     common::lines(
         &mut chart,
         clip(pred.clone()),

@@ -88,7 +88,7 @@ pub fn render(ctx: &ReportContext, summary: &RunSummary) -> Result<Vec<Artifact>
     let lines = wrap(&note(ctx));
     let (w, h) = SIZE;
     let mut out = Vec::new();
-    for name in FIGURES {
+    for name in FIGURES.iter().filter(|f| f.applies(ctx)).map(|f| f.name) {
         let title = format!("{}: {name}", ctx.scenario_name);
         let pixels = rgb(&title, &lines)?;
         let png = super::encode::png_rgb(&pixels, w, h).map_err(|message| ReportError::Encode {
@@ -109,22 +109,24 @@ pub fn render(ctx: &ReportContext, summary: &RunSummary) -> Result<Vec<Artifact>
             bytes: svg.into_bytes(),
         });
     }
-    let pixels = rgb(&format!("{}: animation", ctx.scenario_name), &lines)?;
-    let encode_error = |e: gif::EncodingError| ReportError::Encode {
-        file: ANIMATION_FILE.to_string(),
-        message: e.to_string(),
-    };
-    let mut gif_bytes = Vec::new();
-    {
-        let (w16, h16) = (w as u16, h as u16);
-        let mut enc = gif::Encoder::new(&mut gif_bytes, w16, h16, &[]).map_err(encode_error)?;
-        let frame = gif::Frame::from_rgb_speed(w16, h16, &pixels, 10);
-        enc.write_frame(&frame).map_err(encode_error)?;
+    if ctx.pose.is_some() {
+        let pixels = rgb(&format!("{}: animation", ctx.scenario_name), &lines)?;
+        let encode_error = |e: gif::EncodingError| ReportError::Encode {
+            file: ANIMATION_FILE.to_string(),
+            message: e.to_string(),
+        };
+        let mut gif_bytes = Vec::new();
+        {
+            let (w16, h16) = (w as u16, h as u16);
+            let mut enc = gif::Encoder::new(&mut gif_bytes, w16, h16, &[]).map_err(encode_error)?;
+            let frame = gif::Frame::from_rgb_speed(w16, h16, &pixels, 10);
+            enc.write_frame(&frame).map_err(encode_error)?;
+        }
+        out.push(Artifact {
+            file_name: ANIMATION_FILE.to_string(),
+            bytes: gif_bytes,
+        });
     }
-    out.push(Artifact {
-        file_name: ANIMATION_FILE.to_string(),
-        bytes: gif_bytes,
-    });
     let mut page_ctx = ctx.clone();
     page_ctx.summary_rows.insert(0, ("steps".into(), note(ctx)));
     let page = html::render_page(&page_ctx, summary, &out);

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use recede::sim::record::{Percentiles, RunSummary};
 
 use super::encode::base64;
-use super::{Artifact, ReportContext, ANIMATION_FILE, FIGURES};
+use super::{units, Artifact, ReportContext, ANIMATION_FILE, FIGURES};
 
 /// Escapes text for HTML element content and attribute values.
 pub fn escape(s: &str) -> String {
@@ -23,46 +23,6 @@ pub fn escape(s: &str) -> String {
         }
     }
     out
-}
-
-/// The caption of each figure, by file stem.
-pub fn caption(stem: &str) -> &'static str {
-    match stem {
-        "sensor" => {
-            "Range and bearing of the robot seen from the sensor at the origin: \
-             ground truth and the noisy measurement the estimator received."
-        }
-        "states" => {
-            "The state over time: ground truth, the estimate the controller used, and the \
-             position computed from each measurement alone (r cos b, r sin b). The dashed \
-             vertical line marks the step where the MHE starts."
-        }
-        "path" => {
-            "The path in the plane (equal scales): ground truth and estimate, start, goal \
-             with its heading, the sensor, obstacles with their keep-out circle and the \
-             tracking reference where the scenario has them."
-        }
-        "controls" => {
-            "The controls the MPC commanded and the ones the robot received (with actuator \
-             noise), held over each sample, with their bounds."
-        }
-        "solve_times" => {
-            "Wall-clock time (log scale) and iterations of each MPC and MHE solve; red \
-             marks show solves that did not converge or where the loop used a fallback."
-        }
-        _ => "",
-    }
-}
-
-fn heading(stem: &str) -> &'static str {
-    match stem {
-        "sensor" => "Sensor: range and bearing",
-        "states" => "State: truth, estimate, measurement",
-        "path" => "Path in the plane",
-        "controls" => "Controls",
-        "solve_times" => "Solver effort",
-        _ => "Figure",
-    }
 }
 
 fn fmt_num(v: f64) -> String {
@@ -103,9 +63,26 @@ fn fmt_counts(p: &Percentiles) -> String {
     format!("{} / {} / {}", p.median, p.p90, p.max)
 }
 
-/// The rows the page derives from the run's summary.
-pub fn summary_rows(s: &RunSummary) -> Vec<(String, String)> {
+/// The estimation RMSE per state, `name value unit`, comma-separated.
+fn rmse_text(ctx: &ReportContext, rmse: &[f64]) -> String {
+    rmse.iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let name = ctx.names.states.get(i).map_or("?", String::as_str);
+            match units::unit_of(name) {
+                Some(u) => format!("{name} {} {u}", fmt_num(*v)),
+                None => format!("{name} {}", fmt_num(*v)),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The rows the page derives from the run's summary; the estimator rows are labelled with
+/// the estimator that ran (`MHE`, `EKF`).
+pub fn summary_rows(ctx: &ReportContext, s: &RunSummary) -> Vec<(String, String)> {
     let r = |k: &str, v: String| (k.to_string(), v);
+    let est = ctx.estimator_label();
     vec![
         r("steps", s.steps.to_string()),
         r(
@@ -121,30 +98,25 @@ pub fn summary_rows(s: &RunSummary) -> Vec<(String, String)> {
             "final distance to goal (ground truth)",
             format!("{} m", fmt_num(s.final_truth_distance)),
         ),
-        r(
-            "estimation RMSE px, py, theta",
-            format!(
-                "{} m, {} m, {} rad",
-                fmt_num(s.rmse[0]),
-                fmt_num(s.rmse[1]),
-                fmt_num(s.rmse[2])
-            ),
-        ),
+        r("estimation RMSE", rmse_text(ctx, &s.rmse)),
         r("MPC solve time median / p90 / max", fmt_times(&s.mpc_time)),
-        r(
-            "MHE solve time median / p90 / max",
+        (
+            format!("{est} solve time median / p90 / max"),
             fmt_times(&s.estimator_time),
         ),
         r(
             "MPC iterations median / p90 / max",
             fmt_counts(&s.mpc_iterations),
         ),
-        r(
-            "MHE iterations median / p90 / max",
+        (
+            format!("{est} iterations median / p90 / max"),
             fmt_counts(&s.estimator_iterations),
         ),
         r("MPC fallbacks", s.mpc_fallbacks.to_string()),
-        r("MHE fallbacks", s.estimator_fallbacks.to_string()),
+        (
+            format!("{est} fallbacks"),
+            s.estimator_fallbacks.to_string(),
+        ),
     ]
 }
 
@@ -192,9 +164,10 @@ pub fn render_page(ctx: &ReportContext, summary: &RunSummary, artifacts: &[Artif
     );
     h.push_str("<nav>");
     h.push_str("<a href=\"#summary\">Summary</a>");
-    for stem in FIGURES {
+    for fig in FIGURES {
+        let stem = fig.name;
         if find(artifacts, &format!("{stem}.png")).is_some() {
-            let _ = write!(h, "<a href=\"#fig-{stem}\">{}</a>", heading(stem));
+            let _ = write!(h, "<a href=\"#fig-{stem}\">{}</a>", fig.heading);
         }
     }
     if find(artifacts, ANIMATION_FILE).is_some() {
@@ -208,34 +181,42 @@ pub fn render_page(ctx: &ReportContext, summary: &RunSummary, artifacts: &[Artif
         .summary_rows
         .iter()
         .cloned()
-        .chain(summary_rows(summary))
+        .chain(summary_rows(ctx, summary))
     {
         let _ = writeln!(h, "<tr><th>{}</th><td>{}</td></tr>", escape(&k), escape(&v));
     }
     h.push_str("</table>\n");
 
-    for stem in FIGURES {
+    for fig in FIGURES {
+        let stem = fig.name;
         let png_name = format!("{stem}.png");
         let Some(png) = find(artifacts, &png_name) else {
             continue;
         };
         let svg_name = format!("{stem}.svg");
-        let _ = writeln!(h, "<h2 id=\"fig-{stem}\">{}</h2>", heading(stem));
+        let _ = writeln!(h, "<h2 id=\"fig-{stem}\">{}</h2>", fig.heading);
         let _ = write!(
             h,
             "<figure><img id=\"img-{stem}\" alt=\"{} figure\" src=\"data:image/png;base64,",
-            escape(heading(stem))
+            escape(fig.heading)
         );
         h.push_str(&base64(&png.bytes));
         let _ = write!(
             h,
             "\"><figcaption>{} Files: <a href=\"{png_name}\">{png_name}</a>",
-            escape(caption(stem))
+            escape(&fig.caption(ctx))
         );
         if find(artifacts, &svg_name).is_some() {
             let _ = write!(h, ", <a href=\"{svg_name}\">{svg_name}</a>");
         }
         h.push_str(".</figcaption></figure>\n");
+    }
+
+    if ctx.pose.is_none() {
+        h.push_str(
+            "<p id=\"no-plane\" class=\"sub\">This model declares no planar pose (position \
+             and heading states), so the report has no path figure and no animation.</p>\n",
+        );
     }
 
     if let Some(gif) = find(artifacts, ANIMATION_FILE) {
@@ -247,8 +228,8 @@ pub fn render_page(ctx: &ReportContext, summary: &RunSummary, artifacts: &[Artif
         h.push_str(&base64(&gif.bytes));
         let _ = writeln!(
             h,
-            "\"><figcaption>The robot (a circle of its diameter, with its heading), its path \
-             so far, the estimate, and the MPC's predicted horizon at each step, played at \
+            "\"><figcaption>The robot (a circle of its diameter with its heading, or a car), \
+             its path so far, the estimate, and the MPC's predicted horizon at each step, played at \
              the scenario's pace. File: <a href=\"{ANIMATION_FILE}\">{ANIMATION_FILE}</a>.\
              </figcaption></figure>"
         );

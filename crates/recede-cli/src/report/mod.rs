@@ -1,16 +1,21 @@
-//! Figures, an animation and a self-contained HTML page for one closed-loop run.
+//! Figures, an animation and a self-contained HTML page for one closed-loop run, for any
+//! model and sensor list.
 //!
-//! Everything here reads only a [`ReportContext`] (what the scenario says), the run's
-//! [`StepRecord`]s and its [`RunSummary`]:
+//! Everything here reads only a [`ReportContext`] (what the scenario says: the record's
+//! names, the planar pose, landmarks, obstacles, bounds), the run's [`StepRecord`]s and its
+//! [`RunSummary`]. The figures are a registry, [`FIGURES`]; each is one file under
+//! `figures/`, which implements the crate's `Figure` trait (name, heading, caption, size,
+//! drawing), and one line in [`FIGURES`]. One generic driver renders each of them as PNG
+//! and SVG:
 //!
 //! | file | what it shows | module |
 //! |---|---|---|
-//! | `sensor.png`, `sensor.svg` | range and bearing over time, ground truth vs noisy measurement | [`sensor`] |
-//! | `states.png`, `states.svg` | `px`, `py`, `theta` over time: truth, estimate, position from the measurement alone, the MHE start | [`states`] |
-//! | `path.png`, `path.svg` | the plane: paths, start, goal, sensor, obstacles, tracking reference | [`path`] |
-//! | `controls.png`, `controls.svg` | commanded and applied `v`, `omega`, with their bounds | [`controls`] |
-//! | `solve_times.png`, `solve_times.svg` | MPC and MHE solve time (log scale) and iterations per step | [`solve_times`] |
-//! | `animation.gif` | the robot, its path so far and the MPC's predicted horizon, step by step | [`animation`] |
+//! | `sensor.png`, `.svg` | one panel per measurement channel: ground truth vs noisy measurement | [`figures::sensor`] |
+//! | `states.png`, `.svg` | one panel per state: truth, estimate, the value a sensor gives directly (position from range-bearing or a fix), the estimator start | [`figures::states`] |
+//! | `path.png`, `.svg` | the plane (models with a planar pose): paths, start, goal, landmarks, obstacles, tracking reference, the robot's body | [`figures::path`] |
+//! | `controls.png`, `.svg` | commanded and applied control per input, with its bounds | [`figures::controls`] |
+//! | `solve_times.png`, `.svg` | MPC and estimator solve time (log scale) and iterations per step | [`figures::solve_times`] |
+//! | `animation.gif` | the robot (disc or car), its path so far and the MPC's predicted horizon (models with a planar pose) | [`animation`] |
 //! | `index.html` | one file with the summary, every figure, the animation and the scenario TOML | [`html`] |
 //!
 //! Text is drawn with the bundled DejaVu Sans (through plotters' `ab_glyph` feature), so a
@@ -25,53 +30,47 @@ use std::path::{Path, PathBuf};
 use recede::sim::record::{RunSummary, StepRecord};
 
 pub mod animation;
+pub(crate) mod axes;
+pub(crate) mod canvas;
 pub(crate) mod common;
-pub mod controls;
+mod context;
 pub mod empty;
 pub(crate) mod encode;
+pub(crate) mod figure;
+pub mod from_scenario;
 pub mod html;
-pub mod path;
-pub mod sensor;
-pub mod solve_times;
-pub mod states;
+pub(crate) mod legend;
+pub mod plane;
+pub(crate) mod units;
 
-pub use common::palette;
-
-/// A round obstacle in the plane.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Obstacle {
-    /// Centre x, m.
-    pub x: f64,
-    /// Centre y, m.
-    pub y: f64,
-    /// Diameter, m.
-    pub diameter: f64,
+/// The figures, one file each.
+pub mod figures {
+    pub mod controls;
+    pub mod path;
+    pub mod sensor;
+    pub mod solve_times;
+    pub mod states;
 }
 
-/// What the report needs to know about the scenario, beyond the run's records.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReportContext {
-    /// The scenario's name (titles and the page heading).
-    pub scenario_name: String,
-    /// Sample time, s (time axes and the animation's frame delay).
-    pub dt: f64,
-    /// Goal state `[px, py, theta]` (for tracking: the end of the reference).
-    pub goal: [f64; 3],
-    /// Robot diameter, m (the animation's body; 0 draws a default-sized marker).
-    pub robot_diameter: f64,
-    /// Round obstacles (empty when the scenario has none).
-    pub obstacles: Vec<Obstacle>,
-    /// The tracking reference `[x, y]` points to draw in the plane (empty unless tracking).
-    pub reference_path: Vec<[f64; 2]>,
-    /// Control lower bounds `[v, omega]`.
-    pub control_lower: [f64; 2],
-    /// Control upper bounds `[v, omega]`.
-    pub control_upper: [f64; 2],
-    /// The scenario TOML that produced the run, shown verbatim on the page.
-    pub scenario_toml: String,
-    /// Extra rows for the page's summary table, shown before the rows the page derives from
-    /// the [`RunSummary`] itself (e.g. seed, integrator, horizons, wall-clock time).
-    pub summary_rows: Vec<(String, String)>,
+pub use common::palette;
+pub use context::{estimator_label, FromMeasurement, Obstacle, ReportContext, RobotShape};
+pub use figure::FigureEntry;
+pub use figures::{controls, path, sensor, solve_times, states};
+
+/// Every figure of the report, in the order the page shows them. Adding a figure is one
+/// file under `figures/` (a type implementing the `Figure` trait), its `pub mod` line in
+/// [`figures`] and one line here.
+pub const FIGURES: &[FigureEntry] = &[
+    FigureEntry::of::<sensor::Sensor>(),
+    FigureEntry::of::<states::States>(),
+    FigureEntry::of::<path::PathFigure>(),
+    FigureEntry::of::<controls::Controls>(),
+    FigureEntry::of::<solve_times::SolveTimes>(),
+];
+
+/// The registry entry of the figure with file stem `name`.
+pub fn figure(name: &str) -> Option<&'static FigureEntry> {
+    FIGURES.iter().find(|f| f.name == name)
 }
 
 /// Why a report could not be made.
@@ -122,15 +121,6 @@ pub struct Artifact {
     pub bytes: Vec<u8>,
 }
 
-/// The figures' file stems, in the order the page shows them.
-pub const FIGURES: [&str; 5] = [
-    sensor::NAME,
-    states::NAME,
-    path::NAME,
-    controls::NAME,
-    solve_times::NAME,
-];
-
 /// File name of the animation.
 pub const ANIMATION_FILE: &str = "animation.gif";
 /// File name of the report page.
@@ -150,8 +140,8 @@ pub(crate) fn validate(ctx: &ReportContext, steps: &[StepRecord]) -> Result<(), 
     common::ensure_font()
 }
 
-/// Renders the five figures, each as PNG and SVG: `sensor.png`, `sensor.svg`, `states.png`,
-/// ... in [`FIGURES`] order.
+/// Renders every figure of [`FIGURES`] that applies to the run (the path figure only for
+/// a model with a planar pose), each as PNG and SVG: `sensor.png`, `sensor.svg`, ...
 ///
 /// # Errors
 ///
@@ -163,47 +153,22 @@ pub fn render_figures(
     steps: &[StepRecord],
 ) -> Result<Vec<Artifact>, ReportError> {
     validate(ctx, steps)?;
-    let mut out = Vec::with_capacity(10);
-    let mut push = |name: &str, png: Vec<u8>, svg: String| {
+    let mut out = Vec::with_capacity(2 * FIGURES.len());
+    for fig in FIGURES.iter().filter(|f| f.applies(ctx)) {
         out.push(Artifact {
-            file_name: format!("{name}.png"),
-            bytes: png,
+            file_name: format!("{}.png", fig.name),
+            bytes: fig.png(ctx, steps)?,
         });
         out.push(Artifact {
-            file_name: format!("{name}.svg"),
-            bytes: svg.into_bytes(),
+            file_name: format!("{}.svg", fig.name),
+            bytes: fig.svg(ctx, steps)?.into_bytes(),
         });
-    };
-    push(
-        sensor::NAME,
-        sensor::render_png(ctx, steps)?,
-        sensor::render_svg(ctx, steps)?,
-    );
-    push(
-        states::NAME,
-        states::render_png(ctx, steps)?,
-        states::render_svg(ctx, steps)?,
-    );
-    push(
-        path::NAME,
-        path::render_png(ctx, steps)?,
-        path::render_svg(ctx, steps)?,
-    );
-    push(
-        controls::NAME,
-        controls::render_png(ctx, steps)?,
-        controls::render_svg(ctx, steps)?,
-    );
-    push(
-        solve_times::NAME,
-        solve_times::render_png(ctx, steps)?,
-        solve_times::render_svg(ctx, steps)?,
-    );
+    }
     Ok(out)
 }
 
 /// Renders every file of the report in memory: the figures ([`render_figures`]), then
-/// `animation.gif`, then `index.html`. The animation is drawn on a second thread while
+/// `animation.gif` (for a model with a planar pose), then `index.html`. The animation is drawn on a second thread while
 /// the figures are drawn on this one.
 ///
 /// # Errors
@@ -222,7 +187,13 @@ pub fn render_report(
     }
     validate(ctx, steps)?;
     let (figures, gif) = std::thread::scope(|s| {
-        let anim = s.spawn(|| animation::render_gif(ctx, steps));
+        let anim = s.spawn(|| {
+            if ctx.pose.is_some() {
+                animation::render_gif(ctx, steps).map(Some)
+            } else {
+                Ok(None)
+            }
+        });
         let figures = render_figures(ctx, steps);
         let gif = anim.join().unwrap_or_else(|_| {
             Err(ReportError::Draw {
@@ -233,10 +204,12 @@ pub fn render_report(
         (figures, gif)
     });
     let mut out = figures?;
-    out.push(Artifact {
-        file_name: ANIMATION_FILE.to_string(),
-        bytes: gif?,
-    });
+    if let Some(gif) = gif? {
+        out.push(Artifact {
+            file_name: ANIMATION_FILE.to_string(),
+            bytes: gif,
+        });
+    }
     let page = html::render_page(ctx, summary, &out);
     out.push(Artifact {
         file_name: PAGE_FILE.to_string(),
@@ -281,7 +254,7 @@ pub fn write_artifacts(dir: &Path, artifacts: &[Artifact]) -> Result<Vec<PathBuf
     })
 }
 
-/// The first step at which the estimator ran (the MHE start), if it ever did.
+/// The first step at which the estimator ran, if it ever did.
 pub fn estimator_start(steps: &[StepRecord]) -> Option<usize> {
     steps.iter().position(|s| s.estimator.is_some())
 }

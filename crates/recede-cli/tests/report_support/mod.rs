@@ -4,9 +4,11 @@
 #![allow(dead_code)]
 
 use recede::estimator::Outcome;
+use recede::model::PlanarPose;
+use recede::sim::record::RecordNames;
 use recede::sim::record::{Percentiles, RunSummary, SolveRecord, StepRecord};
 use recede::solver::SolveStatus;
-use recede_cli::report::{Obstacle, ReportContext};
+use recede_cli::report::{FromMeasurement, Obstacle, ReportContext, RobotShape};
 
 /// Sample time of the synthetic runs.
 pub const DT: f64 = 0.1;
@@ -92,6 +94,27 @@ pub fn context() -> ReportContext {
     ReportContext {
         scenario_name: "synthetic-arc".to_string(),
         dt: DT,
+        names: seed_names("mhe"),
+        angle_outputs: vec![false, true],
+        sensor_title: "Range-bearing sensor at the origin".to_string(),
+        from_measurement: (0..2)
+            .map(|axis| {
+                Some(FromMeasurement::RangeBearing {
+                    range: 0,
+                    bearing: 1,
+                    landmark: [0.0, 0.0],
+                    axis,
+                })
+            })
+            .chain([None])
+            .collect(),
+        pose: Some(PlanarPose {
+            x: 0,
+            y: 1,
+            heading: Some(2),
+        }),
+        shape: RobotShape::Unicycle,
+        landmarks: vec![[0.0, 0.0]],
         goal: [3.0, 3.0, 0.0],
         robot_diameter: 0.3,
         obstacles: vec![Obstacle {
@@ -100,12 +123,112 @@ pub fn context() -> ReportContext {
             diameter: 0.4,
         }],
         reference_path: vec![],
-        control_lower: [-0.6, -std::f64::consts::FRAC_PI_4],
-        control_upper: [0.6, std::f64::consts::FRAC_PI_4],
+        control_lower: vec![-0.6, -std::f64::consts::FRAC_PI_4],
+        control_upper: vec![0.6, std::f64::consts::FRAC_PI_4],
         scenario_toml: "name = \"synthetic-arc\"\n[robot]\ndiameter = 0.3\n# <not> & html\n"
             .to_string(),
         summary_rows: vec![("seed".to_string(), "42".to_string())],
     }
+}
+
+/// The seed's record names, with `estimator` as the estimator that ran.
+pub fn seed_names(estimator: &str) -> RecordNames {
+    RecordNames {
+        states: ["px", "py", "theta"].map(String::from).to_vec(),
+        angle_states: vec![false, false, true],
+        controls: ["v", "omega"].map(String::from).to_vec(),
+        outputs: ["range", "bearing"].map(String::from).to_vec(),
+        estimator: estimator.to_string(),
+    }
+}
+
+/// [`arc_run`] as a five-state model `[px, py, theta, v, omega]` (the dynamic unicycle),
+/// with two more controls-as-states, three landmarks (six outputs) plus a heading.
+pub fn five_state(n: usize) -> (ReportContext, Vec<StepRecord>) {
+    let mut steps = arc_run(n, [0.05, -0.05]);
+    for s in &mut steps {
+        for v in [&mut s.truth, &mut s.estimate, &mut s.reference] {
+            v.extend([0.4, 0.25]);
+        }
+        for p in &mut s.predicted {
+            p.extend([0.4, 0.25]);
+        }
+        let (x, y, th) = (s.truth[0], s.truth[1], s.truth[2]);
+        let mut clean = vec![];
+        for l in [[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]] {
+            let (dx, dy) = (x - l[0], y - l[1]);
+            clean.extend([(dx * dx + dy * dy).sqrt(), dy.atan2(dx)]);
+        }
+        clean.push(th);
+        s.measurement = clean.iter().map(|c| c + 0.01).collect();
+        s.measurement_clean = clean;
+        s.control_commanded = vec![0.01, -0.02];
+        s.control_applied = vec![0.011, -0.021];
+    }
+    let mut ctx = context();
+    ctx.names = RecordNames {
+        states: ["px", "py", "theta", "v", "omega"]
+            .map(String::from)
+            .to_vec(),
+        angle_states: vec![false, false, true, false, false],
+        controls: ["a", "alpha"].map(String::from).to_vec(),
+        outputs: [
+            "range_0",
+            "bearing_0",
+            "range_1",
+            "bearing_1",
+            "range_2",
+            "bearing_2",
+            "heading",
+        ]
+        .map(String::from)
+        .to_vec(),
+        estimator: "ekf".to_string(),
+    };
+    ctx.angle_outputs = vec![false, true, false, true, false, true, true];
+    ctx.landmarks = vec![[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]];
+    ctx.from_measurement.extend([None, None]);
+    ctx.from_measurement[2] = Some(FromMeasurement::Output(6));
+    ctx.sensor_title = "Range-bearing to 3 landmarks, heading".to_string();
+    ctx.control_lower = vec![-1.0, -2.0];
+    ctx.control_upper = vec![1.0, 2.0];
+    (ctx, steps)
+}
+
+/// [`arc_run`] as a model with no planar pose: states `q0`, `q1` (its x and y), one
+/// output `q0` measured, one control.
+pub fn no_pose(n: usize) -> (ReportContext, Vec<StepRecord>) {
+    let mut steps = arc_run(n, [0.0, 0.0]);
+    for s in &mut steps {
+        for v in [&mut s.truth, &mut s.estimate, &mut s.reference] {
+            v.truncate(2);
+        }
+        for p in &mut s.predicted {
+            p.truncate(2);
+        }
+        s.measurement_clean = vec![s.truth[0]];
+        s.measurement = vec![s.truth[0] + 0.01];
+        s.control_commanded.truncate(1);
+        s.control_applied.truncate(1);
+    }
+    let mut ctx = context();
+    ctx.names = RecordNames {
+        states: ["q0", "q1"].map(String::from).to_vec(),
+        angle_states: vec![false, false],
+        controls: ["torque"].map(String::from).to_vec(),
+        outputs: ["q0_meas"].map(String::from).to_vec(),
+        estimator: "mhe".to_string(),
+    };
+    ctx.pose = None;
+    ctx.landmarks = vec![];
+    ctx.obstacles = vec![];
+    ctx.angle_outputs = vec![false];
+    ctx.from_measurement = vec![Some(FromMeasurement::Output(0)), None];
+    ctx.sensor_title = "Encoder".to_string();
+    ctx.goal = [f64::NAN; 3];
+    ctx.control_lower = vec![-1.0];
+    ctx.control_upper = vec![1.0];
+    (ctx, steps)
 }
 
 /// A summary matching [`arc_run`] roughly.
@@ -287,4 +410,26 @@ pub fn decode_png_to_rgb(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
         _ => unreachable!(),
     };
     (info.width, info.height, rgb)
+}
+
+/// Renders the registered figure `name` as PNG.
+pub fn png(
+    name: &str,
+    ctx: &ReportContext,
+    steps: &[StepRecord],
+) -> Result<Vec<u8>, recede_cli::report::ReportError> {
+    recede_cli::report::figure(name)
+        .unwrap_or_else(|| panic!("no figure {name}"))
+        .png(ctx, steps)
+}
+
+/// Renders the registered figure `name` as SVG.
+pub fn svg(
+    name: &str,
+    ctx: &ReportContext,
+    steps: &[StepRecord],
+) -> Result<String, recede_cli::report::ReportError> {
+    recede_cli::report::figure(name)
+        .unwrap_or_else(|| panic!("no figure {name}"))
+        .svg(ctx, steps)
 }

@@ -1,8 +1,7 @@
-//! `path`: the plane with equal axis scales: the ground-truth and estimated paths, start,
-//! goal (with its heading), the range-bearing sensor at the origin, obstacles with their
-//! keep-out circle, the tracking reference, and the robot's footprint at its final pose.
-//!
-//! The plane's view and its static elements are shared with the [animation](super::animation).
+//! The plane with equal axis scales, shared by the [path figure](super::figures::path) and
+//! the [animation](super::animation): the view, its static elements (goal with its heading,
+//! landmarks, obstacles with their keep-out circle, the tracking reference) and the robot's
+//! body (a disc, or a car: [`draw_body`]).
 
 use std::f64::consts::PI;
 
@@ -10,18 +9,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use recede::sim::record::StepRecord;
 
-use super::common::{self, palette, Chart, DrawError, Figure, Glyph, LegendEntry, Scale};
-use super::{validate, ReportContext, ReportError};
-
-/// File stem of this figure.
-pub const NAME: &str = "path";
-/// Width of the PNG in pixels; the height follows the data's aspect ratio (equal scales),
-/// between [`MIN_PLOT_HEIGHT`] and [`MAX_PLOT_HEIGHT`] px of plot.
-pub const WIDTH: u32 = 900;
-/// The least height of the plot area, px.
-pub const MIN_PLOT_HEIGHT: u32 = 320;
-/// The greatest height of the plot area, px.
-pub const MAX_PLOT_HEIGHT: u32 = 860;
+use super::common::{self, palette, Chart, DrawError, Glyph, LegendEntry, Scale};
+use super::{ReportContext, ReportError, RobotShape};
 
 /// Margins and label areas of a plane chart, px.
 pub(crate) const MARGIN_TOP: u32 = 8;
@@ -83,11 +72,16 @@ pub(crate) fn content_box(
     steps: &[StepRecord],
     predicted: bool,
 ) -> ((f64, f64), (f64, f64)) {
-    let mut xs: Vec<f64> = vec![0.0, ctx.goal[0]];
-    let mut ys: Vec<f64> = vec![0.0, ctx.goal[1]];
+    let mut xs: Vec<f64> = vec![ctx.goal[0]];
+    let mut ys: Vec<f64> = vec![ctx.goal[1]];
+    for l in &ctx.landmarks {
+        xs.push(l[0]);
+        ys.push(l[1]);
+    }
     for s in steps {
-        xs.extend([s.truth[0], s.estimate[0]]);
-        ys.extend([s.truth[1], s.estimate[1]]);
+        let (t, e) = (ctx.xy(&s.truth), ctx.xy(&s.estimate));
+        xs.extend([t.0, e.0]);
+        ys.extend([t.1, e.1]);
     }
     for o in &ctx.obstacles {
         let r = o.diameter.abs() / 2.0;
@@ -114,7 +108,8 @@ pub(crate) fn content_box(
         let lim_x = (xb.0 - 0.5 * span, xb.1 + 0.5 * span);
         let lim_y = (yb.0 - 0.5 * span, yb.1 + 0.5 * span);
         for s in steps {
-            for p in &s.predicted {
+            for p in s.predicted.iter().map(|p| ctx.xy(p)) {
+                let p = [p.0, p.1];
                 if p[0].is_finite() && p[1].is_finite() {
                     xb = (xb.0.min(p[0].max(lim_x.0)), xb.1.max(p[0].min(lim_x.1)));
                     yb = (yb.0.min(p[1].max(lim_y.0)), yb.1.max(p[1].min(lim_y.1)));
@@ -228,12 +223,19 @@ pub(crate) fn scene_legend(ctx: &ReportContext) -> Vec<LegendEntry> {
             "reference",
         ));
     }
-    e.push(LegendEntry::new(
-        Glyph::Triangle {
-            color: palette::INK,
-        },
-        "sensor",
-    ));
+    if !ctx.landmarks.is_empty() {
+        let label = if ctx.landmarks.len() == 1 {
+            "sensor"
+        } else {
+            "landmarks"
+        };
+        e.push(LegendEntry::new(
+            Glyph::Triangle {
+                color: palette::INK,
+            },
+            label,
+        ));
+    }
     e.push(LegendEntry::new(
         Glyph::Cross {
             color: palette::ALERT,
@@ -260,7 +262,7 @@ pub(crate) fn scene_legend(ctx: &ReportContext) -> Vec<LegendEntry> {
     e
 }
 
-/// Draws the plane's mesh and its static elements: obstacles, reference, sensor, goal.
+/// Draws the plane's mesh and its static elements: obstacles, reference, landmarks, goal.
 pub(crate) fn draw_scene<DB: DrawingBackend>(
     chart: &mut Chart<'_, DB>,
     ctx: &ReportContext,
@@ -309,16 +311,13 @@ pub(crate) fn draw_scene<DB: DrawingBackend>(
         }
     }
     let area = chart.plotting_area().strip_coord_spec();
-    let sensor = chart.backend_coord(&(0.0, 0.0));
     let base = area.get_base_pixel();
-    if inside((0.0, 0.0), view) {
-        common::draw_triangle_px(
-            &area,
-            (sensor.0 - base.0, sensor.1 - base.1),
-            9,
-            palette::INK,
-            s,
-        )?;
+    for l in &ctx.landmarks {
+        let l = (l[0], l[1]);
+        if l.0.is_finite() && l.1.is_finite() && inside(l, view) {
+            let p = chart.backend_coord(&l);
+            common::draw_triangle_px(&area, (p.0 - base.0, p.1 - base.1), 9, palette::INK, s)?;
+        }
     }
     let g = (ctx.goal[0], ctx.goal[1]);
     if g.0.is_finite() && g.1.is_finite() && inside(g, view) {
@@ -389,174 +388,118 @@ pub(crate) fn measure_legend(entries: &[LegendEntry], width: u32) -> Result<u32,
 }
 
 /// Padding of the plane's content, as a fraction of its larger side.
-const PAD: f64 = 0.06;
+pub(crate) const PAD: f64 = 0.06;
 
-struct PathFigure<'a> {
-    ctx: &'a ReportContext,
-    steps: &'a [StepRecord],
-    entries: Vec<LegendEntry>,
-    content: ((f64, f64), (f64, f64)),
-    size: (u32, u32),
-}
-
-impl<'a> PathFigure<'a> {
-    fn new(ctx: &'a ReportContext, steps: &'a [StepRecord]) -> Result<Self, ReportError> {
-        validate(ctx, steps)?;
-        let mut entries = vec![
-            LegendEntry::new(
-                Glyph::Line {
-                    color: palette::TRUTH,
-                    width: 3,
-                    dashed: false,
-                },
-                "ground truth",
-            ),
-            LegendEntry::new(
-                Glyph::Line {
-                    color: palette::ESTIMATE,
-                    width: 2,
-                    dashed: true,
-                },
-                "estimate",
-            ),
-            LegendEntry::new(
-                Glyph::Ring {
-                    color: palette::MEASURED,
-                    radius: 8,
-                },
-                "start",
-            ),
-        ];
-        entries.extend(scene_legend(ctx));
-        entries.push(LegendEntry::new(
-            Glyph::Ring {
-                color: palette::TRUTH,
-                radius: 9,
-            },
-            "robot at the end",
-        ));
-        let content = content_box(ctx, steps, false);
-        // Make room for the robot's footprint around the content.
-        let span = (content.0 .1 - content.0 .0).max(content.1 .1 - content.1 .0);
-        let r = robot_radius(ctx, span);
-        let content = (
-            (content.0 .0 - r, content.0 .1 + r),
-            (content.1 .0 - r, content.1 .1 + r),
-        );
-        let legend_h = measure_legend(&entries, WIDTH)?;
-        let pw = WIDTH - MARGIN_LEFT - MARGIN_RIGHT - Y_LABEL_AREA;
-        let ph = plot_height(content, PAD, pw, (MIN_PLOT_HEIGHT, MAX_PLOT_HEIGHT));
-        let h = common::TITLE_H + legend_h + MARGIN_TOP + MARGIN_BOTTOM + X_LABEL_AREA + ph;
-        Ok(Self {
-            ctx,
-            steps,
-            entries,
-            content,
-            size: (WIDTH, h),
-        })
-    }
-
-    fn areas<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-        s: Scale,
-    ) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
-        let (_, rest) = root.split_vertically(s.u(common::TITLE_H));
-        let h = common::legend_height(&self.entries, self.size.0);
-        rest.split_vertically(s.u(h))
-    }
-}
-
-impl Figure for PathFigure<'_> {
-    fn name(&self) -> &'static str {
-        NAME
-    }
-
-    fn size(&self) -> (u32, u32) {
-        self.size
-    }
-
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-        s: Scale,
-    ) -> Result<(), DrawError> {
-        common::title(
-            root,
-            &format!("Path in the plane ({})", self.ctx.scenario_name),
-            s,
-        )?;
-        let (legend_area, plot) = self.areas(root, s);
-        common::legend(&legend_area, &self.entries, s)?;
-        let mut chart = plane_chart(&plot, self.content, PAD, s)?;
-        draw_scene(&mut chart, self.ctx, s)?;
-        let truth: Vec<(f64, f64)> = self
-            .steps
-            .iter()
-            .map(|s| (s.truth[0], s.truth[1]))
-            .collect();
-        let est: Vec<(f64, f64)> = self
-            .steps
-            .iter()
-            .map(|s| (s.estimate[0], s.estimate[1]))
-            .collect();
-        common::lines(
-            &mut chart,
-            common::finite_runs(truth, None),
-            palette::TRUTH.stroke_width(s.u(3)),
-        )?;
-        common::dashed_lines(
-            &mut chart,
-            common::finite_runs(est, None),
-            palette::ESTIMATE.stroke_width(s.u(2)),
-            s,
-        )?;
-        let xr = chart.x_range();
-        let span = xr.end - xr.start;
-        let r = robot_radius(self.ctx, span);
-        if let Some(last) = self.steps.last() {
-            let pose = [last.truth[0], last.truth[1], last.truth[2]];
-            draw_robot(&mut chart, pose, r, None, palette::TRUTH, s)?;
+/// Draws the robot's body at the planar pose of `state`: the disc of
+/// [`draw_robot`] for [`RobotShape::Unicycle`], a car for [`RobotShape::Car`].
+pub(crate) fn draw_body<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    ctx: &ReportContext,
+    state: &[f64],
+    radius: f64,
+    fill: Option<RGBColor>,
+    edge: RGBColor,
+    s: Scale,
+) -> Result<(), DrawError> {
+    let pose = ctx.planar(state);
+    match ctx.shape {
+        RobotShape::Unicycle => draw_robot(chart, pose, radius, fill, edge, s),
+        RobotShape::Car { wheelbase, steer } => {
+            let steer = steer
+                .and_then(|i| state.get(i).copied())
+                .filter(|d| d.is_finite())
+                .unwrap_or(0.0);
+            draw_car(chart, pose, wheelbase, 2.0 * radius, steer, (fill, edge), s)
         }
-        let start = &self.steps[0].truth;
-        if start[0].is_finite() && start[1].is_finite() {
-            chart.draw_series(std::iter::once(Circle::new(
-                (start[0], start[1]),
-                s.u(11),
-                palette::MEASURED.stroke_width(s.u(3)),
-            )))?;
-        }
-        Ok(())
     }
 }
 
-/// Renders the figure as PNG bytes.
-///
-/// # Errors
-///
-/// [`ReportError::NoSteps`] for an empty run, [`ReportError::InvalidContext`] for a `dt`
-/// that is not a positive number, [`ReportError::Draw`] or [`ReportError::Encode`] if drawing
-/// or encoding fails.
-pub fn render_png(ctx: &ReportContext, steps: &[StepRecord]) -> Result<Vec<u8>, ReportError> {
-    common::render_png(&PathFigure::new(ctx, steps)?)
+/// A car's body outline (closed) and its wheels as segments.
+pub(crate) type CarOutline = (Vec<(f64, f64)>, Vec<[(f64, f64); 2]>);
+
+/// The corners of a car's body and its four wheels (rear axle at the pose): a body from
+/// `-0.25 L` to `1.25 L` along the heading, `width` wide, wheels `0.4 L` long, the front ones
+/// turned by `steer`.
+pub(crate) fn car_outline(pose: [f64; 3], wheelbase: f64, width: f64, steer: f64) -> CarOutline {
+    let h = if pose[2].is_finite() { pose[2] } else { 0.0 };
+    let (c, sn) = (h.cos(), h.sin());
+    let at = |a: f64, b: f64| (pose[0] + a * c - b * sn, pose[1] + a * sn + b * c);
+    let l = wheelbase;
+    let w = width / 2.0;
+    let body = vec![
+        at(-0.25 * l, -w),
+        at(1.25 * l, -w),
+        at(1.25 * l, w),
+        at(-0.25 * l, w),
+        at(-0.25 * l, -w),
+    ];
+    let half = 0.2 * l;
+    let mut wheels = vec![];
+    for (a, turn) in [(0.0, 0.0), (l, steer)] {
+        for b in [-w, w] {
+            let centre = at(a, b);
+            let (dc, ds) = ((h + turn).cos() * half, (h + turn).sin() * half);
+            wheels.push([
+                (centre.0 - dc, centre.1 - ds),
+                (centre.0 + dc, centre.1 + ds),
+            ]);
+        }
+    }
+    (body, wheels)
 }
 
-/// Renders the figure as SVG text.
-pub fn render_svg(ctx: &ReportContext, steps: &[StepRecord]) -> Result<String, ReportError> {
-    common::render_svg(&PathFigure::new(ctx, steps)?)
-}
-
-/// Where the plot sits in the path figure's image and what it shows, e.g. to find the pixel
-/// of a data point (see [`PlotGeometry::to_pixel`]).
-pub fn geometry(ctx: &ReportContext, steps: &[StepRecord]) -> Result<PlotGeometry, ReportError> {
-    let fig = PathFigure::new(ctx, steps)?;
-    let mut s = String::new();
-    let root = SVGBackend::with_string(&mut s, fig.size).into_drawing_area();
-    let err = |e: DrawError| ReportError::Draw {
-        figure: NAME.to_string(),
-        message: e.0,
+/// Draws a car (see [`car_outline`]) with a heading mark from the rear axle.
+fn draw_car<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    pose: [f64; 3],
+    wheelbase: f64,
+    width: f64,
+    steer: f64,
+    (fill, edge): (Option<RGBColor>, RGBColor),
+    s: Scale,
+) -> Result<(), DrawError> {
+    if !(pose[0].is_finite() && pose[1].is_finite()) {
+        return Ok(());
+    }
+    let l = if wheelbase.is_finite() && wheelbase > 0.0 {
+        wheelbase
+    } else {
+        width.max(1e-3)
     };
-    let (_, plot) = fig.areas(&root, Scale(1));
-    let chart = plane_chart(&plot, fig.content, PAD, Scale(1)).map_err(err)?;
-    Ok(chart_geometry(&chart, fig.size))
+    let width = if width.is_finite() && width > 0.0 {
+        width.min(0.8 * l)
+    } else {
+        0.55 * l
+    };
+    let xr = chart.x_range();
+    let yr = chart.y_range();
+    let view = ((xr.start, xr.end), (yr.start, yr.end));
+    let (body, wheels) = car_outline(pose, l, width, steer);
+    if let Some(f) = fill {
+        if body.iter().all(|p| inside(*p, view)) {
+            chart.draw_series(std::iter::once(Polygon::new(body.clone(), f.filled())))?;
+        }
+    }
+    common::lines(
+        chart,
+        common::clip_polyline(&body, view.0, view.1),
+        edge.stroke_width(s.u(2)),
+    )?;
+    for w in wheels {
+        common::lines(
+            chart,
+            common::clip_polyline(&w, view.0, view.1),
+            palette::INK.stroke_width(s.u(4)),
+        )?;
+    }
+    if pose[2].is_finite() {
+        let c = (pose[0], pose[1]);
+        let tip = (c.0 + l * pose[2].cos(), c.1 + l * pose[2].sin());
+        common::lines(
+            chart,
+            common::clip_polyline(&[c, tip], view.0, view.1),
+            edge.stroke_width(s.u(2)),
+        )?;
+    }
+    Ok(())
 }

@@ -1,22 +1,21 @@
-//! `solve_times`: the wall-clock time (log scale) and the iterations of every MPC and MHE
-//! solve, with the steps where a solve did not converge or the loop used a fallback marked.
+//! `solve_times`: the wall-clock time (log scale) and the iterations of every MPC and
+//! estimator (MHE, EKF) solve, with the steps where a solve did not converge or the loop used a fallback marked.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use recede::sim::record::{SolveRecord, StepRecord};
 
-use super::common::{self, palette, DrawError, Figure, Glyph, LegendEntry, Scale};
-use super::{validate, ReportContext, ReportError};
+use crate::report::common::{self, palette, DrawError, Glyph, LegendEntry, Scale};
+use crate::report::figure::Figure;
+use crate::report::{ReportContext, ReportError};
 
 /// File stem of this figure.
 pub const NAME: &str = "solve_times";
 /// Pixel size `(width, height)` of the PNG (and the SVG's canvas).
 pub const SIZE: (u32, u32) = (1000, 760);
 
-struct SolveTimes<'a> {
-    ctx: &'a ReportContext,
-    steps: &'a [StepRecord],
-}
+/// The SolveTimes figure.
+pub struct SolveTimes;
 
 fn converged(r: &SolveRecord) -> bool {
     r.status.is_converged()
@@ -31,22 +30,29 @@ fn time_unit(max_s: f64) -> (f64, &'static str) {
     }
 }
 
-impl Figure for SolveTimes<'_> {
-    fn name(&self) -> &'static str {
-        NAME
+impl Figure for SolveTimes {
+    const NAME: &'static str = NAME;
+    const HEADING: &'static str = "Solver effort";
+
+    fn caption(ctx: &ReportContext) -> String {
+        format!(
+            "Wall-clock time (log scale) and iterations of each MPC and {} solve; red \
+             marks show solves that did not converge or where the loop used a fallback.",
+            ctx.estimator_label()
+        )
     }
 
-    fn size(&self) -> (u32, u32) {
-        SIZE
+    fn size(_ctx: &ReportContext, _steps: &[StepRecord]) -> Result<(u32, u32), ReportError> {
+        Ok(SIZE)
     }
 
     fn draw<DB: DrawingBackend>(
-        &self,
+        ctx: &ReportContext,
+        steps: &[StepRecord],
         root: &DrawingArea<DB, Shift>,
         s: Scale,
     ) -> Result<(), DrawError> {
-        let steps = self.steps;
-        let dt = self.ctx.dt;
+        let dt = ctx.dt;
         let solves = |est: bool| -> Vec<(f64, &SolveRecord)> {
             steps
                 .iter()
@@ -85,7 +91,7 @@ impl Figure for SolveTimes<'_> {
 
         let area = common::title(
             root,
-            &format!("Solver effort per step ({})", self.ctx.scenario_name),
+            &format!("Solver effort per step ({})", ctx.scenario_name),
             s,
         )?;
         let mut entries = vec![
@@ -103,7 +109,7 @@ impl Figure for SolveTimes<'_> {
                     width: 2,
                     dashed: false,
                 },
-                "MHE",
+                ctx.estimator_label(),
             ),
         ];
         if not_converged {
@@ -210,22 +216,4 @@ impl Figure for SolveTimes<'_> {
         }
         Ok(())
     }
-}
-
-/// Renders the figure as PNG bytes.
-///
-/// # Errors
-///
-/// [`ReportError::NoSteps`] for an empty run, [`ReportError::InvalidContext`] for a `dt`
-/// that is not a positive number, [`ReportError::Draw`] or [`ReportError::Encode`] if drawing
-/// or encoding fails.
-pub fn render_png(ctx: &ReportContext, steps: &[StepRecord]) -> Result<Vec<u8>, ReportError> {
-    validate(ctx, steps)?;
-    common::render_png(&SolveTimes { ctx, steps })
-}
-
-/// Renders the figure as SVG text.
-pub fn render_svg(ctx: &ReportContext, steps: &[StepRecord]) -> Result<String, ReportError> {
-    validate(ctx, steps)?;
-    common::render_svg(&SolveTimes { ctx, steps })
 }
