@@ -82,7 +82,13 @@ fn states_has_one_panel_per_state_and_names_the_estimator() {
     let (_, ctx, steps) = &runs()[1];
     let texts = render("states", ctx, steps);
     assert!(has(&texts, "EKF starts") && has(&texts, "omega (rad/s)"));
-    assert!(has(&texts, "from measurement (r cos b, r sin b)"));
+    assert!(
+        has(&texts, "r cos b, r sin b, or measured directly"),
+        "{texts:?}"
+    );
+    let (_, ctx, steps) = &runs()[0];
+    let texts = render("states", ctx, steps);
+    assert!(has(&texts, "from measurement (r cos b, r sin b)") && has(&texts, "MHE starts"));
 }
 
 #[test]

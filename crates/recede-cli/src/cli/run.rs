@@ -151,6 +151,7 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
         goal_tolerance: scenario.goal_tolerance,
         loop_s,
         estimator: report::estimator_label(&output.names.estimator),
+        states: output.names.states.clone(),
     };
     let mut text = table::summary_table(&ctx, &output.summary);
     text.push_str(&format!("\nrun folder: {}", folder.display()));

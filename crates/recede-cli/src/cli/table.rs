@@ -21,6 +21,8 @@ pub struct TableContext<'a> {
     pub loop_s: f64,
     /// The estimator that ran, as labelled (`MHE`, `EKF`).
     pub estimator: String,
+    /// The model's state names (the RMSE row).
+    pub states: Vec<String>,
 }
 
 /// The table, ending in a newline.
@@ -74,12 +76,18 @@ pub fn summary_table(ctx: &TableContext<'_>, s: &RunSummary) -> String {
     row(
         &mut out,
         "estimation RMSE",
-        format!(
-            "px {} m   py {} m   theta {} rad",
-            sig(s.rmse[0]),
-            sig(s.rmse[1]),
-            sig(s.rmse[2])
-        ),
+        s.rmse
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let name = ctx.states.get(i).map_or("?", String::as_str);
+                match recede_cli::report::units::unit_of(name) {
+                    Some(u) => format!("{name} {} {u}", sig(*v)),
+                    None => format!("{name} {}", sig(*v)),
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("   "),
     );
     let _ = writeln!(out);
     let _ = writeln!(

@@ -1,5 +1,6 @@
-//! `animation.gif`: the run step by step in the plane: the robot as a circle of its
-//! diameter with a heading mark (at its ground-truth pose), the goal, obstacles, the sensor,
+//! `animation.gif`: the run step by step in the plane, for a model with a planar pose: the
+//! robot's body (a disc of its diameter with a heading mark, or a car with its front
+//! wheels steered) at its ground-truth pose, the goal, obstacles, the landmarks,
 //! the tracking reference, the path so far (truth and estimate) and, at every frame, the
 //! MPC's predicted horizon from that step.
 //!
@@ -134,7 +135,7 @@ fn layout(ctx: &ReportContext, steps: &[StepRecord]) -> Result<Layout, ReportErr
     entries.extend(plane::scene_legend(ctx));
     let c = plane::content_box(ctx, steps, true);
     let span = (c.0 .1 - c.0 .0).max(c.1 .1 - c.1 .0);
-    let r = plane::robot_radius(ctx, span);
+    let r = plane::body_reach(ctx, span);
     let content = ((c.0 .0 - r, c.0 .1 + r), (c.1 .0 - r, c.1 .1 + r));
     let legend_h = plane::measure_legend(&entries, WIDTH)?;
     let pw = WIDTH - plane::MARGIN_LEFT - plane::MARGIN_RIGHT - plane::Y_LABEL_AREA;

@@ -41,7 +41,7 @@ pub mod from_scenario;
 pub mod html;
 pub(crate) mod legend;
 pub mod plane;
-pub(crate) mod units;
+pub mod units;
 
 /// The figures, one file each.
 pub mod figures {

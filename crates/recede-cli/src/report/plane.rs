@@ -64,6 +64,18 @@ pub(crate) fn robot_radius(ctx: &ReportContext, span: f64) -> f64 {
     }
 }
 
+/// How far the robot's body reaches from its pose, m: its radius, or for a car 1.25
+/// wheelbases (its front bumper).
+pub(crate) fn body_reach(ctx: &ReportContext, span: f64) -> f64 {
+    let r = robot_radius(ctx, span);
+    match ctx.shape {
+        RobotShape::Car { wheelbase, .. } if wheelbase.is_finite() && wheelbase > 0.0 => {
+            r.max(1.25 * wheelbase)
+        }
+        _ => r,
+    }
+}
+
 /// The bounding box of what a plane figure shows (without padding): paths, start, goal,
 /// sensor, obstacles, reference; with `predicted`, the MPC's horizons too, but never more
 /// than half the other content's size beyond it (a wild plan must not shrink the rest).

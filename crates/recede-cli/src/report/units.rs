@@ -1,7 +1,8 @@
-//! Axis labels from the run's names, with units where the name is a known quantity.
+//! Axis labels from the run's names, with units where the name is a known quantity (also
+//! used by the CLI's summary table).
 
 /// The unit of a state, output or control named `name`, if it is a known quantity.
-pub(crate) fn unit_of(name: &str) -> Option<&'static str> {
+pub fn unit_of(name: &str) -> Option<&'static str> {
     // `range_1`, `bearing_2`: the quantity before a landmark suffix.
     let base = name.split('_').next().unwrap_or(name);
     let unit = match name {
@@ -21,7 +22,7 @@ pub(crate) fn unit_of(name: &str) -> Option<&'static str> {
 
 /// The axis label for `name`: `px (m)`; the seed's sensor channels keep their symbols
 /// (`range r (m)`, `bearing b (rad)`).
-pub(crate) fn label(name: &str) -> String {
+pub fn label(name: &str) -> String {
     match (name, unit_of(name)) {
         ("range", _) => "range r (m)".to_string(),
         ("bearing", _) => "bearing b (rad)".to_string(),

@@ -77,7 +77,7 @@ impl<'a> Layout<'a> {
         let content = content_box(ctx, steps, false);
         // Make room for the robot's footprint around the content.
         let span = (content.0 .1 - content.0 .0).max(content.1 .1 - content.1 .0);
-        let r = robot_radius(ctx, span);
+        let r = plane::body_reach(ctx, span);
         let content = (
             (content.0 .0 - r, content.0 .1 + r),
             (content.1 .0 - r, content.1 .1 + r),

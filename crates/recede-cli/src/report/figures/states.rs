@@ -29,15 +29,17 @@ pub fn position_from_measurement(m: [f64; 2]) -> [f64; 2] {
 
 /// The label of the "from measurement" dots.
 fn measured_label(ctx: &ReportContext) -> &'static str {
-    let rb = ctx
-        .from_measurement
-        .iter()
-        .flatten()
+    let all = ctx.from_measurement.iter().flatten();
+    let rb = all
+        .clone()
         .any(|m| matches!(m, FromMeasurement::RangeBearing { .. }));
-    if rb {
-        "from measurement (r cos b, r sin b)"
-    } else {
-        "from measurement"
+    let direct = all
+        .into_iter()
+        .any(|m| matches!(m, FromMeasurement::Output(_)));
+    match (rb, direct) {
+        (true, false) => "from measurement (r cos b, r sin b)",
+        (true, true) => "from measurement (r cos b, r sin b, or measured directly)",
+        _ => "from measurement",
     }
 }
 
