@@ -171,4 +171,41 @@ mod tests {
         assert_eq!(fmt_g(10.4), "10.4");
         assert_eq!(fmt_g(10.0), "10");
     }
+
+    #[test]
+    fn the_table_names_the_estimator_and_the_states_that_ran() {
+        let ctx = TableContext {
+            scenario: "pendulum",
+            origin: "built-in pendulum".into(),
+            noise: "seed 0".into(),
+            dt: 0.05,
+            goal_tolerance: 0.1,
+            loop_s: 0.2,
+            estimator: "EKF".into(),
+            states: vec!["phi".into(), "omega".into()],
+        };
+        let p = Percentiles {
+            median: 1e-5,
+            p90: 2e-5,
+            max: 3e-5,
+        };
+        let summary = RunSummary {
+            steps: 10,
+            reached_goal: true,
+            final_time: 0.5,
+            final_estimate_distance: 0.01,
+            final_truth_distance: 0.02,
+            rmse: vec![0.1, 0.2],
+            mpc_time: p,
+            estimator_time: p,
+            mpc_iterations: p,
+            estimator_iterations: p,
+            mpc_fallbacks: 0,
+            estimator_fallbacks: 0,
+        };
+        let text = summary_table(&ctx, &summary);
+        assert!(text.contains("phi 0.100 rad   omega 0.200 rad/s"), "{text}");
+        assert!(text.contains("  EKF "), "{text}");
+        assert!(!text.contains("MHE"), "{text}");
+    }
 }

@@ -57,9 +57,14 @@ pub use context::{estimator_label, FromMeasurement, Obstacle, ReportContext, Rob
 pub use figure::FigureEntry;
 pub use figures::{controls, path, sensor, solve_times, states};
 
-/// Every figure of the report, in the order the page shows them. Adding a figure is one
-/// file under `figures/` (a type implementing the `Figure` trait), its `pub mod` line in
-/// [`figures`] and one line here.
+/// Every figure of the report, in the order the page shows them.
+///
+/// Adding a figure touches one new file and two lines here: `figures/NAME.rs` (a unit
+/// struct implementing the crate's `Figure` trait: `NAME`, `HEADING`, `caption`, `size`,
+/// `draw`, and `applies` when it needs something such as a planar pose), its `pub mod`
+/// line in [`figures`] and its line below. Rendering (PNG supersampled, SVG), writing, the
+/// page's navigation, heading, caption and inlined image follow from the entry. Its test
+/// goes in `tests/report_figures.rs`, which also checks that every entry here is tested.
 pub const FIGURES: &[FigureEntry] = &[
     FigureEntry::of::<sensor::Sensor>(),
     FigureEntry::of::<states::States>(),
