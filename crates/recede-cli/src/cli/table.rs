@@ -19,6 +19,10 @@ pub struct TableContext<'a> {
     pub goal_tolerance: f64,
     /// Wall-clock time of the closed loop, s.
     pub loop_s: f64,
+    /// The estimator that ran, as labelled (`MHE`, `EKF`).
+    pub estimator: String,
+    /// The model's state names (the RMSE row).
+    pub states: Vec<String>,
 }
 
 /// The table, ending in a newline.
@@ -72,12 +76,18 @@ pub fn summary_table(ctx: &TableContext<'_>, s: &RunSummary) -> String {
     row(
         &mut out,
         "estimation RMSE",
-        format!(
-            "px {} m   py {} m   theta {} rad",
-            sig(s.rmse[0]),
-            sig(s.rmse[1]),
-            sig(s.rmse[2])
-        ),
+        s.rmse
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let name = ctx.states.get(i).map_or("?", String::as_str);
+                match recede_cli::report::units::unit_of(name) {
+                    Some(u) => format!("{name} {} {u}", sig(*v)),
+                    None => format!("{name} {}", sig(*v)),
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("   "),
     );
     let _ = writeln!(out);
     let _ = writeln!(
@@ -107,13 +117,17 @@ pub fn summary_table(ctx: &TableContext<'_>, s: &RunSummary) -> String {
     if s.estimator_iterations.max > 0.0 || s.estimator_time.max > 0.0 {
         solve_row(
             &mut out,
-            "MHE",
+            &ctx.estimator,
             &s.estimator_time,
             &s.estimator_iterations,
             s.estimator_fallbacks,
         );
     } else {
-        let _ = writeln!(out, "  {:<6} (no estimator solve in this run)", "MHE");
+        let _ = writeln!(
+            out,
+            "  {:<6} (no estimator solve in this run)",
+            ctx.estimator
+        );
     }
     out
 }
@@ -156,5 +170,42 @@ mod tests {
         assert_eq!(sig(1.2e-5), "1.20e-5");
         assert_eq!(fmt_g(10.4), "10.4");
         assert_eq!(fmt_g(10.0), "10");
+    }
+
+    #[test]
+    fn the_table_names_the_estimator_and_the_states_that_ran() {
+        let ctx = TableContext {
+            scenario: "pendulum",
+            origin: "built-in pendulum".into(),
+            noise: "seed 0".into(),
+            dt: 0.05,
+            goal_tolerance: 0.1,
+            loop_s: 0.2,
+            estimator: "EKF".into(),
+            states: vec!["phi".into(), "omega".into()],
+        };
+        let p = Percentiles {
+            median: 1e-5,
+            p90: 2e-5,
+            max: 3e-5,
+        };
+        let summary = RunSummary {
+            steps: 10,
+            reached_goal: true,
+            final_time: 0.5,
+            final_estimate_distance: 0.01,
+            final_truth_distance: 0.02,
+            rmse: vec![0.1, 0.2],
+            mpc_time: p,
+            estimator_time: p,
+            mpc_iterations: p,
+            estimator_iterations: p,
+            mpc_fallbacks: 0,
+            estimator_fallbacks: 0,
+        };
+        let text = summary_table(&ctx, &summary);
+        assert!(text.contains("phi 0.100 rad   omega 0.200 rad/s"), "{text}");
+        assert!(text.contains("  EKF "), "{text}");
+        assert!(!text.contains("MHE"), "{text}");
     }
 }

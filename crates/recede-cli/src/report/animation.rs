@@ -1,5 +1,6 @@
-//! `animation.gif`: the run step by step in the plane: the robot as a circle of its
-//! diameter with a heading mark (at its ground-truth pose), the goal, obstacles, the sensor,
+//! `animation.gif`: the run step by step in the plane, for a model with a planar pose: the
+//! robot's body (a disc of its diameter with a heading mark, or a car with its front
+//! wheels steered) at its ground-truth pose, the goal, obstacles, the landmarks,
 //! the tracking reference, the path so far (truth and estimate) and, at every frame, the
 //! MPC's predicted horizon from that step.
 //!
@@ -24,7 +25,7 @@ use recede::sim::record::StepRecord;
 
 use super::common::{self, palette, DrawError, Glyph, LegendEntry, Scale, SUPERSAMPLE};
 use super::encode::{FixedPalette, TRANSPARENT};
-use super::path::{self as plane, PlotGeometry};
+use super::plane::{self, PlotGeometry};
 use super::{validate, ReportContext, ReportError, ANIMATION_FILE};
 
 /// Frame width in pixels; the height follows the plane's aspect ratio.
@@ -134,7 +135,7 @@ fn layout(ctx: &ReportContext, steps: &[StepRecord]) -> Result<Layout, ReportErr
     entries.extend(plane::scene_legend(ctx));
     let c = plane::content_box(ctx, steps, true);
     let span = (c.0 .1 - c.0 .0).max(c.1 .1 - c.1 .0);
-    let r = plane::robot_radius(ctx, span);
+    let r = plane::body_reach(ctx, span);
     let content = ((c.0 .0 - r, c.0 .1 + r), (c.1 .0 - r, c.1 .1 + r));
     let legend_h = plane::measure_legend(&entries, WIDTH)?;
     let pw = WIDTH - plane::MARGIN_LEFT - plane::MARGIN_RIGHT - plane::Y_LABEL_AREA;
@@ -195,11 +196,8 @@ fn draw_frame<DB: DrawingBackend>(
     let yr = chart.y_range();
     let view = ((xr.start, xr.end), (yr.start, yr.end));
     let upto = &steps[..=k];
-    let est: Vec<(f64, f64)> = upto
-        .iter()
-        .map(|p| (p.estimate[0], p.estimate[1]))
-        .collect();
-    let truth: Vec<(f64, f64)> = upto.iter().map(|p| (p.truth[0], p.truth[1])).collect();
+    let est: Vec<(f64, f64)> = upto.iter().map(|p| ctx.xy(&p.estimate)).collect();
+    let truth: Vec<(f64, f64)> = upto.iter().map(|p| ctx.xy(&p.truth)).collect();
     let clip = |pts: Vec<(f64, f64)>| -> Vec<Vec<(f64, f64)>> {
         common::finite_runs(pts, None)
             .iter()
@@ -215,16 +213,17 @@ fn draw_frame<DB: DrawingBackend>(
     )?;
     let span = (xr.end - xr.start).max(yr.end - yr.start);
     let r = plane::robot_radius(ctx, span);
-    plane::draw_robot(
+    plane::draw_body(
         &mut chart,
-        [steps[k].truth[0], steps[k].truth[1], steps[k].truth[2]],
+        ctx,
+        &steps[k].truth,
         r,
         Some(palette::ROBOT),
         palette::TRUTH,
         s,
     )?;
     // The plan goes on top of the robot: it starts at the estimate, under the body.
-    let pred: Vec<(f64, f64)> = steps[k].predicted.iter().map(|p| (p[0], p[1])).collect();
+    let pred: Vec<(f64, f64)> = steps[k].predicted.iter().map(|p| ctx.xy(p)).collect();
     common::lines(
         &mut chart,
         clip(pred.clone()),
