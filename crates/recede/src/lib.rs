@@ -19,6 +19,7 @@ pub mod ekf;
 pub mod estimator;
 pub mod mhe;
 pub mod model;
+pub mod montecarlo;
 pub mod mpc;
 pub mod noise;
 pub mod ocp;

@@ -1,31 +1,41 @@
 //! `recede montecarlo`: many closed-loop runs over consecutive seeds, in parallel, with a
-//! statistics table, `runs.csv`, `summary.json` and a figure of the distributions. The
-//! logic lives in [`recede_cli::montecarlo`]; this is its command line.
+//! statistics table, `runs.csv`, `summary.json` and a figure of the distributions; and
+//! `recede montecarlo merge`, which joins the shards of a sweep. The runner is
+//! [`recede::montecarlo`], the files [`recede_cli::montecarlo`]; this is the command line.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use clap::Args;
+use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use recede::scenario::{EstimatorKind, DEFAULT_SCENARIO};
 
 use super::error::{CliError, EXIT_FAILURE, EXIT_OK};
 use super::run_folder::Destination;
-use recede_cli::montecarlo::{self as mc, MonteCarloError};
+use recede_cli::montecarlo::{self as mc, Folder, MonteCarloError};
 
 /// Arguments of `recede montecarlo`.
 #[derive(Debug, Args)]
-#[command(after_long_help = MONTECARLO_AFTER_HELP)]
+#[command(after_long_help = MONTECARLO_AFTER_HELP, args_conflicts_with_subcommands = true)]
 pub struct MontecarloArgs {
+    /// `merge`: join shard folders.
+    #[command(subcommand)]
+    pub command: Option<MontecarloCommand>,
     /// Scenario to run: a built-in name or a TOML file.
     #[arg(short, long, value_name = "NAME|FILE", default_value = DEFAULT_SCENARIO)]
     pub scenario: String,
     /// Number of runs (seeds FIRST_SEED, FIRST_SEED + 1, ...).
     #[arg(short = 'n', long, value_name = "N", default_value_t = 100)]
     pub runs: u64,
-    /// The first seed (FIRST_SEED + N must stay at most 18446744073709551615).
-    #[arg(long, value_name = "FIRST_SEED", default_value_t = 0)]
-    pub seed: u64,
+    /// The first seed (FIRST_SEED + N must stay at most 18446744073709551615). With
+    /// --runs, one shard of a larger sweep: see `recede montecarlo merge`.
+    #[arg(
+        long = "first-seed",
+        visible_alias = "seed",
+        value_name = "FIRST_SEED",
+        default_value_t = 0
+    )]
+    pub first_seed: u64,
     /// Worker threads [default: all cores]. The results do not depend on it.
     #[arg(short, long, value_name = "N")]
     pub jobs: Option<usize>,
@@ -39,9 +49,47 @@ pub struct MontecarloArgs {
     /// Run the scenario with this estimator instead of its own.
     #[arg(long, value_name = "mhe|ekf", value_parser = mc::parse_estimator)]
     pub estimator: Option<EstimatorKind>,
-    /// Run every seed with both the MHE and the EKF and compare them seed by seed.
-    #[arg(long, conflicts_with = "estimator")]
-    pub compare: bool,
+    /// Run every seed with each listed estimator and compare them seed by seed (alone:
+    /// mhe,ekf).
+    #[arg(
+        long,
+        value_name = "LIST",
+        num_args = 0..=1,
+        default_missing_value = "mhe,ekf",
+        value_parser = mc::parse_estimators,
+        conflicts_with = "estimator"
+    )]
+    pub compare: Option<Vec<EstimatorKind>>,
+    /// Leave the wall-clock columns out of runs.csv and summary.json, so that the files
+    /// depend on the seeds only (byte-identical from run to run, and after a merge).
+    #[arg(long)]
+    pub no_timing: bool,
+}
+
+/// Subcommands of `recede montecarlo`.
+#[derive(Debug, Subcommand)]
+pub enum MontecarloCommand {
+    /// Join the folders of shards (`--first-seed S --runs N` each) into one table and
+    /// summary.json, as one run over all their seeds would have written them.
+    Merge(MergeArgs),
+}
+
+/// Arguments of `recede montecarlo merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shard folders, in any order.
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// The merged folder.
+    #[arg(short, long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Replace the output folder if it exists (as for `recede montecarlo`).
+    #[arg(long)]
+    pub force: bool,
+    /// Leave the wall-clock columns out (they are left out anyway unless every shard has
+    /// them).
+    #[arg(long)]
+    pub no_timing: bool,
 }
 
 const MONTECARLO_AFTER_HELP: &str = "\
@@ -49,18 +97,26 @@ A run that fails (the solver or the noise gives an error, or a bug panics) is a 
 runs.csv with its error text; the table lists the reasons with how many runs each stopped,
 and every statistic covers only the runs that finished.
 
+Sweeps larger than one machine: run shards with --first-seed S --runs N (e.g. one per
+job of a batch scheduler), then `recede montecarlo merge DIR... --out DIR`. The merge
+refuses shards of different scenarios, estimators or builds, and seeds that overlap or leave
+a gap (exit 2).
+
 Exit codes:
   0  every run finished, whether or not it reached the goal (the table says how many did)
   1  at least one run failed with an error or a panic; the table and the files are still
      written, and list the reasons
   2  bad input (scenario, option, an existing --out that is not replaceable, a job too big
-     for the machine), found before any run starts
+     for the machine, shards that do not belong together), found before any run starts
 The output folder follows the rules of `recede run --out`: it is written to a hidden folder
 next to DIR and renamed at the end, an existing DIR needs --force, and --force replaces only
 a folder recede wrote.";
 
 /// Runs `recede montecarlo`; the exit code is 0 when every run finished, 1 when one failed.
 pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
+    if let Some(MontecarloCommand::Merge(merge)) = &args.command {
+        return execute_merge(merge);
+    }
     let mut scenario = super::source::load(&args.scenario)?.scenario;
     if let Some(kind) = args.estimator {
         scenario = mc::with_estimator(&scenario, kind);
@@ -68,11 +124,11 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     if args.runs == 0 {
         return Err(CliError::bad_input("--runs: must be at least 1, got 0"));
     }
-    let Some(seeds) = mc::checked_seeds(args.seed, args.runs) else {
+    let Some(seeds) = mc::checked_seeds(args.first_seed, args.runs) else {
         return Err(CliError::bad_input(format!(
-            "--seed {} with --runs {}: the seeds would go past the largest seed, {}; \
+            "--first-seed {} with --runs {}: the seeds would go past the largest seed, {}; \
              with --runs {} the first seed can be at most {}",
-            args.seed,
+            args.first_seed,
             args.runs,
             u64::MAX,
             args.runs,
@@ -93,7 +149,8 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     } else {
         jobs
     };
-    let total = args.runs * if args.compare { 2 } else { 1 };
+    let estimators = args.compare.as_deref().unwrap_or_default();
+    let total = args.runs * estimators.len().max(1) as u64;
     let out = args
         .out
         .clone()
@@ -101,6 +158,27 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     let destination = Destination::check(&out, args.force)?;
     super::preflight::check(&scenario, total, workers, false)?;
 
+    let bar = progress_bar(total);
+    // `inc`, not `set_position`: completions arrive out of order from the workers.
+    let progress = |_done: usize| bar.inc(1);
+    let options = mc::Options {
+        jobs,
+        ..mc::Options::default()
+    };
+    let timing = !args.no_timing;
+    let result = if args.compare.is_some() {
+        let c = mc::compare(&scenario, estimators, seeds, &options, progress).map_err(classify)?;
+        bar.finish_and_clear();
+        Folder::Comparison(c)
+    } else {
+        let r = mc::run_with(&scenario, seeds, &options, progress).map_err(classify)?;
+        bar.finish_and_clear();
+        Folder::Single(r)
+    };
+    finish(&out, destination, &result, timing)
+}
+
+fn progress_bar(total: u64) -> ProgressBar {
     let target = if std::io::stderr().is_terminal() {
         ProgressDrawTarget::stderr()
     } else {
@@ -112,29 +190,42 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     {
         bar.set_style(style);
     }
-    // `inc`, not `set_position`: completions arrive out of order from the workers.
-    let progress = |_done: usize| bar.inc(1);
-    let classify = |e: MonteCarloError| match e {
+    bar
+}
+
+fn classify(e: MonteCarloError) -> CliError {
+    match e {
         MonteCarloError::Scenario(_)
         | MonteCarloError::NoRuns
-        | MonteCarloError::TooManyRuns { .. } => CliError::bad_input(e.to_string()),
+        | MonteCarloError::TooManyRuns { .. }
+        | MonteCarloError::Estimators(_)
+        | MonteCarloError::Mismatch(_) => CliError::bad_input(e.to_string()),
         _ => CliError::failure(e.to_string()),
+    }
+}
+
+/// Writes `result` into `out` (staged, then renamed), prints the table, and gives the exit
+/// code: 1 when a run failed.
+fn finish(
+    out: &std::path::Path,
+    destination: Destination,
+    result: &Folder,
+    timing: bool,
+) -> Result<u8, CliError> {
+    let staged = destination.stage()?;
+    let written = match result {
+        Folder::Single(r) => mc::write(&staged.dir, r, timing),
+        Folder::Comparison(c) => mc::write_comparison(&staged.dir, c, timing),
     };
-    let (table, failed, runs) = if args.compare {
-        let c = mc::compare(&scenario, seeds, jobs, progress).map_err(classify)?;
-        bar.finish_and_clear();
-        let staged = destination.stage()?;
-        mc::write_comparison(&staged.dir, &c).map_err(|e| CliError::failure(e.to_string()))?;
-        staged.commit()?;
-        let failed = c.mhe.summary.errors + c.ekf.summary.errors;
-        (mc::format_comparison(&c), failed, 2 * c.mhe.summary.runs)
-    } else {
-        let r = mc::run(&scenario, seeds, jobs, progress).map_err(classify)?;
-        bar.finish_and_clear();
-        let staged = destination.stage()?;
-        mc::write(&staged.dir, &r).map_err(|e| CliError::failure(e.to_string()))?;
-        staged.commit()?;
-        (mc::format_table(&r), r.summary.errors, r.summary.runs)
+    written.map_err(|e| CliError::failure(e.to_string()))?;
+    staged.commit()?;
+    let (table, failed, runs) = match result {
+        Folder::Single(r) => (mc::format_table(r), r.summary.errors, r.summary.runs),
+        Folder::Comparison(c) => (
+            mc::format_comparison(c),
+            c.results.iter().map(|r| r.summary.errors).sum(),
+            c.results.iter().map(|r| r.summary.runs).sum(),
+        ),
     };
     super::print(&format!("{table}wrote {}\n", out.display()))?;
     if failed > 0 {
@@ -145,4 +236,12 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
         return Ok(EXIT_FAILURE);
     }
     Ok(EXIT_OK)
+}
+
+/// Runs `recede montecarlo merge`: bad or mismatched shards are bad input (exit 2).
+fn execute_merge(args: &MergeArgs) -> Result<u8, CliError> {
+    let destination = Destination::check(&args.out, args.force)?;
+    let (merged, timed) =
+        mc::merge_folders(&args.dirs).map_err(|e| CliError::bad_input(e.to_string()))?;
+    finish(&args.out, destination, &merged, timed && !args.no_timing)
 }

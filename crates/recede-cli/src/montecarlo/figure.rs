@@ -10,16 +10,38 @@ use crate::report::common::{ensure_font, FONT};
 const BINS: usize = 24;
 const SUPERSAMPLE: u32 = 2;
 
-type Metric = (&'static str, fn(&RunOutcome) -> f64);
+/// A panel: its label and the per-run value it shows.
+type Metric = (String, Box<dyn Fn(&RunOutcome) -> f64>);
 
-const METRICS: [Metric; 6] = [
-    ("final truth-goal distance (m)", |o| o.final_truth_distance),
-    ("final estimation error", |o| o.final_estimation_error),
-    ("RMSE px (m)", |o| o.rmse[0]),
-    ("RMSE py (m)", |o| o.rmse[1]),
-    ("RMSE theta (rad)", |o| o.rmse[2]),
-    ("steps", |o| o.steps as f64),
-];
+/// The panels for a model with `states`: the final distances, one RMSE per state, steps.
+fn metrics(states: &[String]) -> Vec<Metric> {
+    let mut m: Vec<Metric> = vec![
+        (
+            "final truth-goal distance".into(),
+            Box::new(|o: &RunOutcome| o.summary.final_truth_distance),
+        ),
+        (
+            "final estimation error".into(),
+            Box::new(|o: &RunOutcome| o.final_estimation_error),
+        ),
+    ];
+    for (i, name) in states.iter().enumerate() {
+        m.push((
+            format!("RMSE {name}"),
+            Box::new(move |o: &RunOutcome| o.summary.rmse.get(i).copied().unwrap_or(f64::NAN)),
+        ));
+    }
+    m.push((
+        "steps".into(),
+        Box::new(|o: &RunOutcome| o.summary.steps as f64),
+    ));
+    m
+}
+
+/// The `q` quantile of sorted `v` (nearest rank, as [`Percentiles::of`]).
+fn quantile(v: &[f64], q: f64) -> f64 {
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
 
 /// One panel's histograms: the bin range, the counts per series, and how many values of
 /// each series lie above the range (drawn in the last bin).
@@ -165,15 +187,17 @@ fn draw_figure<DB: DrawingBackend>(
             .map_err(draw_error)?;
         x += patch + gap + width + entry_gap;
     }
-    for (panel, (label, metric)) in rest.split_evenly((2, 3)).iter().zip(METRICS) {
+    let metrics = metrics(&first.states);
+    let rows = metrics.len().div_ceil(3);
+    for (panel, (label, metric)) in rest.split_evenly((rows, 3)).iter().zip(&metrics) {
         let values: Vec<Vec<f64>> = results
             .iter()
             .map(|r| {
                 r.runs
                     .iter()
                     .map(|run| &run.outcome)
-                    .filter(|o| o.error.is_none())
-                    .map(metric)
+                    .filter(|o| o.finished())
+                    .map(|o| metric(o))
                     .filter(|v| v.is_finite())
                     .collect()
             })
@@ -191,7 +215,7 @@ fn draw_figure<DB: DrawingBackend>(
         let caption = if above > 0 {
             format!("{label} (+{above} off scale, in the last bin)")
         } else {
-            label.to_string()
+            label.clone()
         };
         let mut chart = ChartBuilder::on(panel)
             .caption(caption, text(17.0, s))

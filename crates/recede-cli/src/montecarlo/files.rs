@@ -1,21 +1,51 @@
-//! The files of a Monte Carlo: `runs.csv`, `summary.json`, the figure.
+//! The files of a Monte Carlo: `runs.csv`, `summary.json`, the figure, and for a comparison
+//! one such folder per estimator plus `comparison.json`.
 
 use super::*;
 
-// Files.
+/// Which columns `runs.csv` has: the reproducible ones, one RMSE per state (and one bound
+/// per state when `bound`), the wall-clock ones when `timing`, then the error text.
+pub fn csv_columns(states: &[String], bound: bool, timing: bool) -> Vec<String> {
+    let mut c: Vec<String> = [
+        "seed",
+        "reached_goal",
+        "steps",
+        "final_time",
+        "final_estimate_distance",
+        "final_truth_distance",
+        "final_estimation_error",
+    ]
+    .map(String::from)
+    .to_vec();
+    c.extend(states.iter().map(|s| format!("rmse_{s}")));
+    if bound {
+        c.extend(states.iter().map(|s| format!("bound_rmse_{s}")));
+    }
+    for solver in ["mpc", "estimator"] {
+        for p in ["median", "p90", "max"] {
+            c.push(format!("{solver}_iterations_{p}"));
+        }
+    }
+    c.extend(["mpc_fallbacks", "estimator_fallbacks", "non_finite"].map(String::from));
+    if timing {
+        for solver in ["mpc", "estimator"] {
+            for p in ["median", "p90", "max"] {
+                c.push(format!("{solver}_time_{p}_s"));
+            }
+        }
+        c.push("wall_time_s".into());
+    }
+    c.push("error".into());
+    c
+}
 
-/// The header of `runs.csv`: the reproducible columns, then the wall-clock ones, then the
-/// error text.
-pub const CSV_HEADER: &str = "seed,reached_goal,steps,final_time,final_estimate_distance,\
-final_truth_distance,final_estimation_error,rmse_px,rmse_py,rmse_theta,\
-mpc_iterations_median,mpc_iterations_p90,mpc_iterations_max,\
-estimator_iterations_median,estimator_iterations_p90,estimator_iterations_max,\
-mpc_fallbacks,estimator_fallbacks,non_finite,\
-mpc_time_median_s,mpc_time_p90_s,mpc_time_max_s,\
-estimator_time_median_s,estimator_time_p90_s,estimator_time_max_s,wall_time_s,error";
+/// Whether any run of `result` has a bound (then `runs.csv` has its columns).
+pub fn has_bound(result: &MonteCarloResult) -> bool {
+    result.runs.iter().any(|r| r.outcome.bound_rmse.is_some())
+}
 
 /// A CSV field: quoted when it holds a comma, a quote or a line break.
-fn csv_field(text: &str) -> String {
+pub(super) fn csv_field(text: &str) -> String {
     if text.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", text.replace('"', "\"\""))
     } else {
@@ -23,39 +53,51 @@ fn csv_field(text: &str) -> String {
     }
 }
 
-/// `runs.csv` as text: [`CSV_HEADER`], then one row per seed in seed order. Numbers use
-/// Rust's shortest round-trip formatting.
-pub fn runs_csv(result: &MonteCarloResult) -> String {
+/// `runs.csv` as text: the header ([`csv_columns`]), then one row per seed in seed order.
+/// Numbers use Rust's shortest round-trip formatting, so the file reads back exactly.
+pub fn runs_csv(result: &MonteCarloResult, timing: bool) -> String {
+    let bound = has_bound(result);
     let mut out = String::with_capacity(64 + result.runs.len() * 320);
-    out.push_str(CSV_HEADER);
+    out.push_str(&csv_columns(&result.meta.states, bound, timing).join(","));
     out.push('\n');
+    let nx = result.meta.states.len();
     for r in &result.runs {
         let (o, t) = (&r.outcome, &r.timing);
+        let s = &o.summary;
         let p = |p: &Percentiles| format!("{},{},{}", p.median, p.p90, p.max);
-        // Writing to a String cannot fail.
-        let _ = writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            o.seed,
-            o.reached_goal,
-            o.steps,
-            o.final_time,
-            o.final_estimate_distance,
-            o.final_truth_distance,
-            o.final_estimation_error,
-            o.rmse[0],
-            o.rmse[1],
-            o.rmse[2],
-            p(&o.mpc_iterations),
-            p(&o.estimator_iterations),
-            o.mpc_fallbacks,
-            o.estimator_fallbacks,
-            o.non_finite,
-            p(&t.mpc_time),
-            p(&t.estimator_time),
-            t.wall_time_s,
-            csv_field(o.error.as_deref().unwrap_or("")),
-        );
+        let mut row = vec![
+            o.seed.to_string(),
+            s.reached_goal.to_string(),
+            s.steps.to_string(),
+            s.final_time.to_string(),
+            s.final_estimate_distance.to_string(),
+            s.final_truth_distance.to_string(),
+            o.final_estimation_error.to_string(),
+        ];
+        row.extend((0..nx).map(|i| s.rmse.get(i).copied().unwrap_or(0.0).to_string()));
+        if bound {
+            row.extend((0..nx).map(|i| {
+                o.bound_rmse
+                    .as_ref()
+                    .and_then(|b| b.get(i))
+                    .map_or(String::new(), |v| v.to_string())
+            }));
+        }
+        row.push(p(&s.mpc_iterations));
+        row.push(p(&s.estimator_iterations));
+        row.push(s.mpc_fallbacks.to_string());
+        row.push(s.estimator_fallbacks.to_string());
+        row.push(o.non_finite.to_string());
+        if timing {
+            row.push(p(&t.mpc_time));
+            row.push(p(&t.estimator_time));
+            row.push(t.wall_time_s.to_string());
+        }
+        row.push(csv_field(
+            &o.error.as_ref().map(|e| e.to_string()).unwrap_or_default(),
+        ));
+        out.push_str(&row.join(","));
+        out.push('\n');
     }
     out
 }
@@ -64,43 +106,45 @@ pub fn runs_csv(result: &MonteCarloResult) -> String {
 struct SummaryFile<'a> {
     #[serde(flatten)]
     summary: &'a Summary,
-    timing: &'a TimingSummary,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    timing: Option<&'a TimingSummary>,
 }
 
-/// `summary.json` as text: the [`Summary`] fields, and the [`TimingSummary`] under `timing`.
-pub fn summary_json(result: &MonteCarloResult) -> Result<String, MonteCarloError> {
+/// `summary.json` as text: the [`Summary`] fields, and (when `timing`) the
+/// [`TimingSummary`] under `timing`.
+pub fn summary_json(result: &MonteCarloResult, timing: bool) -> Result<String, WriteError> {
     let mut text = serde_json::to_string_pretty(&SummaryFile {
         summary: &result.summary,
-        timing: &result.timing,
+        timing: timing.then_some(&result.timing),
     })?;
     text.push('\n');
     Ok(text)
 }
 
+fn artifact(file_name: impl Into<String>, bytes: Vec<u8>) -> Artifact {
+    Artifact {
+        file_name: file_name.into(),
+        bytes,
+    }
+}
+
 /// Writes `runs.csv`, `distributions.png`, `distributions.svg` and `summary.json` into
-/// `dir` (created if missing) and returns the paths written.
+/// `dir` (created if missing), the wall-clock columns included when `timing`, and returns
+/// the paths written.
 ///
 /// Everything is rendered in memory first; each file is then written under a temporary
 /// name and renamed, `summary.json` last, so a failure leaves no complete-looking output.
-pub fn write(dir: &Path, result: &MonteCarloResult) -> Result<Vec<PathBuf>, MonteCarloError> {
+pub fn write(
+    dir: &Path,
+    result: &MonteCarloResult,
+    timing: bool,
+) -> Result<Vec<PathBuf>, WriteError> {
     let (png, svg) = render_figure(&[result])?;
     let artifacts = [
-        Artifact {
-            file_name: RUNS_FILE.to_string(),
-            bytes: runs_csv(result).into_bytes(),
-        },
-        Artifact {
-            file_name: format!("{FIGURE_NAME}.png"),
-            bytes: png,
-        },
-        Artifact {
-            file_name: format!("{FIGURE_NAME}.svg"),
-            bytes: svg.into_bytes(),
-        },
-        Artifact {
-            file_name: SUMMARY_FILE.to_string(),
-            bytes: summary_json(result)?.into_bytes(),
-        },
+        artifact(RUNS_FILE, runs_csv(result, timing).into_bytes()),
+        artifact(format!("{FIGURE_NAME}.png"), png),
+        artifact(format!("{FIGURE_NAME}.svg"), svg.into_bytes()),
+        artifact(SUMMARY_FILE, summary_json(result, timing)?.into_bytes()),
     ];
     Ok(write_artifacts(dir, &artifacts)?)
 }
@@ -110,46 +154,56 @@ struct ComparisonFile<'a> {
     scenario: &'a str,
     first_seed: u64,
     runs: usize,
-    mhe: &'a Summary,
-    ekf: &'a Summary,
-    paired: &'a Paired,
-    mhe_timing: &'a TimingSummary,
-    ekf_timing: &'a TimingSummary,
+    estimators: Vec<&'a str>,
+    seeds_compared: usize,
+    wins: &'a [Wins],
+    summaries: Vec<&'a Summary>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    timing: Option<Vec<&'a TimingSummary>>,
 }
 
-/// Writes a comparison: each estimator's files ([`write()`]) into `dir/mhe` and `dir/ekf`,
-/// then `dir/distributions.png` / `.svg` with both overlaid and `dir/comparison.json`
-/// (both summaries and the [`Paired`] counts), last.
-pub fn write_comparison(dir: &Path, cmp: &Comparison) -> Result<Vec<PathBuf>, MonteCarloError> {
-    let (png, svg) = render_figure(&[&cmp.mhe, &cmp.ekf])?;
+/// `comparison.json` as text: the estimators, the seed-by-seed [`Wins`] and each summary.
+pub fn comparison_json(cmp: &Comparison, timing: bool) -> Result<String, WriteError> {
+    let first = &cmp.results[0].summary;
     let mut json = serde_json::to_string_pretty(&ComparisonFile {
-        scenario: &cmp.mhe.summary.scenario,
-        first_seed: cmp.mhe.summary.first_seed,
-        runs: cmp.mhe.summary.runs,
-        mhe: &cmp.mhe.summary,
-        ekf: &cmp.ekf.summary,
-        paired: &cmp.paired,
-        mhe_timing: &cmp.mhe.timing,
-        ekf_timing: &cmp.ekf.timing,
+        scenario: &first.scenario,
+        first_seed: first.first_seed,
+        runs: first.runs,
+        estimators: cmp
+            .results
+            .iter()
+            .map(|r| r.meta.estimator.as_str())
+            .collect(),
+        seeds_compared: cmp.seeds_compared,
+        wins: &cmp.wins,
+        summaries: cmp.results.iter().map(|r| &r.summary).collect(),
+        timing: timing.then(|| cmp.results.iter().map(|r| &r.timing).collect()),
     })?;
     json.push('\n');
-    let mut written = write(&dir.join("mhe"), &cmp.mhe)?;
-    written.extend(write(&dir.join("ekf"), &cmp.ekf)?);
+    Ok(json)
+}
+
+/// Writes a comparison: each estimator's files ([`write()`]) into `dir/<estimator>`, then
+/// `dir/distributions.png` / `.svg` with all of them overlaid and `dir/comparison.json`,
+/// last.
+pub fn write_comparison(
+    dir: &Path,
+    cmp: &Comparison,
+    timing: bool,
+) -> Result<Vec<PathBuf>, WriteError> {
+    let results: Vec<&MonteCarloResult> = cmp.results.iter().collect();
+    let (png, svg) = render_figure(&results)?;
+    let json = comparison_json(cmp, timing)?;
+    let mut written = Vec::new();
+    for r in &cmp.results {
+        written.extend(write(&dir.join(&r.meta.estimator), r, timing)?);
+    }
     written.extend(write_artifacts(
         dir,
         &[
-            Artifact {
-                file_name: format!("{FIGURE_NAME}.png"),
-                bytes: png,
-            },
-            Artifact {
-                file_name: format!("{FIGURE_NAME}.svg"),
-                bytes: svg.into_bytes(),
-            },
-            Artifact {
-                file_name: COMPARISON_FILE.to_string(),
-                bytes: json.into_bytes(),
-            },
+            artifact(format!("{FIGURE_NAME}.png"), png),
+            artifact(format!("{FIGURE_NAME}.svg"), svg.into_bytes()),
+            artifact(COMPARISON_FILE, json.into_bytes()),
         ],
     )?);
     Ok(written)
@@ -164,5 +218,16 @@ mod tests {
         assert_eq!(csv_field("plain"), "plain");
         assert_eq!(csv_field("a, b"), "\"a, b\"");
         assert_eq!(csv_field("say \"x\"\n"), "\"say \"\"x\"\"\n\"");
+    }
+
+    #[test]
+    fn the_columns_follow_the_states_the_bound_and_the_timing() {
+        let states = ["px", "py", "theta"].map(String::from);
+        let plain = csv_columns(&states, false, true).join(",");
+        assert!(plain.contains(",rmse_px,rmse_py,rmse_theta,mpc_iterations_median,"));
+        assert!(plain.ends_with(",wall_time_s,error"), "{plain}");
+        let bound = csv_columns(&states[..1], true, false).join(",");
+        assert!(bound.contains(",rmse_px,bound_rmse_px,mpc_"), "{bound}");
+        assert!(!bound.contains("_s,"), "{bound}");
     }
 }

@@ -1,5 +1,7 @@
 //! The terminal tables of a Monte Carlo and of a comparison.
 
+use std::fmt::Write as _;
+
 use super::*;
 
 // The terminal table.
@@ -30,9 +32,9 @@ fn stats_row(out: &mut String, label: &str, s: &Stats) {
         out,
         "  {label:<28} {:>10} {:>10} {:>10} {:>10}",
         cell(s.mean),
-        cell(s.median),
-        cell(s.p95),
-        cell(s.max)
+        cell(s.percentiles.median),
+        cell(s.percentiles.p90),
+        cell(s.percentiles.max)
     );
 }
 
@@ -94,10 +96,17 @@ pub fn format_table(result: &MonteCarloResult) -> String {
     let last = s
         .first_seed
         .saturating_add((s.runs as u64).saturating_sub(1));
+    // A merge of shards without wall-clock columns has no timing (0 jobs).
+    let timed = t.jobs > 0;
+    let how = if timed {
+        format!("{} jobs, {:.2} s", t.jobs, t.wall_time_s)
+    } else {
+        "no timing".to_string()
+    };
     let _ = writeln!(
         out,
-        "Monte Carlo: scenario {}, estimator {}, seeds {}..={} ({} runs, {} jobs, {:.2} s)",
-        s.scenario, s.estimator, s.first_seed, last, s.runs, t.jobs, t.wall_time_s
+        "Monte Carlo: scenario {}, estimator {}, seeds {}..={} ({} runs, {how})",
+        s.scenario, s.estimator, s.first_seed, last, s.runs
     );
     let _ = writeln!(
         out,
@@ -120,31 +129,17 @@ pub fn format_table(result: &MonteCarloResult) -> String {
         format!("per run ({} finished)", s.finished),
         "mean",
         "median",
-        "p95",
+        "p90",
         "max"
     );
-    stats_row(
-        &mut out,
-        "final truth-goal distance",
-        &s.final_truth_distance,
-    );
-    stats_row(
-        &mut out,
-        "final estimate-goal dist.",
-        &s.final_estimate_distance,
-    );
-    stats_row(
-        &mut out,
-        "final estimation error",
-        &s.final_estimation_error,
-    );
-    stats_row(&mut out, "RMSE px (m)", &s.rmse[0]);
-    stats_row(&mut out, "RMSE py (m)", &s.rmse[1]);
-    stats_row(&mut out, "RMSE theta (rad)", &s.rmse[2]);
-    stats_row(&mut out, "steps", &s.steps);
-    let _ = writeln!(out, "  solve times over all solves:");
-    time_row(&mut out, "MPC", &t.mpc_time);
-    time_row(&mut out, estimator_label(&s.estimator), &t.estimator_time);
+    for (label, stats) in stat_rows(s) {
+        stats_row(&mut out, &label, &stats);
+    }
+    if timed {
+        let _ = writeln!(out, "  solve times over all solves:");
+        time_row(&mut out, "MPC", &t.mpc_time);
+        time_row(&mut out, &estimator_label(&s.estimator), &t.estimator_time);
+    }
     let _ = writeln!(
         out,
         "  fallbacks: MPC {} (in {} runs), estimator {} (in {} runs)",
@@ -156,110 +151,155 @@ pub fn format_table(result: &MonteCarloResult) -> String {
     out
 }
 
-pub(super) fn estimator_label(name: &str) -> &'static str {
-    if name == "ekf" {
-        "EKF"
-    } else {
-        "MHE"
+/// The per-run statistics rows of a summary: the final distances, the RMSE of each state,
+/// RMSE / bound of each state when there is a bound, and the steps.
+fn stat_rows(s: &Summary) -> Vec<(String, Stats)> {
+    let mut rows = vec![
+        (
+            "final truth-goal distance".to_string(),
+            s.final_truth_distance,
+        ),
+        (
+            "final estimate-goal dist.".to_string(),
+            s.final_estimate_distance,
+        ),
+        (
+            "final estimation error".to_string(),
+            s.final_estimation_error,
+        ),
+    ];
+    for (name, stats) in s.states.iter().zip(&s.rmse) {
+        rows.push((format!("RMSE {name}"), *stats));
     }
+    if let Some(ratios) = &s.rmse_over_bound {
+        for (name, stats) in s.states.iter().zip(ratios) {
+            rows.push((format!("RMSE / bound {name}"), *stats));
+        }
+    }
+    rows.push(("steps".to_string(), s.steps));
+    rows
 }
 
-/// The side-by-side table of a comparison, with the paired counts.
+/// The label of an estimator in tables and figures (`MHE`, `EKF`).
+pub(super) fn estimator_label(name: &str) -> String {
+    name.to_ascii_uppercase()
+}
+
+/// The side-by-side table of a comparison: one column group (mean / median) per
+/// estimator, then the seed-by-seed wins.
 pub fn format_comparison(cmp: &Comparison) -> String {
-    let (m, e) = (&cmp.mhe.summary, &cmp.ekf.summary);
     let mut out = String::new();
-    let last = m
-        .first_seed
-        .saturating_add((m.runs as u64).saturating_sub(1));
-    let _ = writeln!(
-        out,
-        "MHE vs EKF: scenario {}, seeds {}..={} ({} runs each)",
-        m.scenario, m.first_seed, last, m.runs
-    );
-    let _ = writeln!(
-        out,
-        "  {:<28} {:>21} {:>21}",
-        "", "MHE mean / median", "EKF mean / median"
-    );
-    let cell = |s: &Stats, v: f64| if s.count > 0 { num(v) } else { "-".to_string() };
-    let row = |out: &mut String, label: &str, a: &Stats, b: &Stats| {
-        let _ = writeln!(
-            out,
-            "  {label:<28} {:>10} {:>10} {:>10} {:>10}",
-            cell(a, a.mean),
-            cell(a, a.median),
-            cell(b, b.mean),
-            cell(b, b.median)
-        );
+    let Some(first) = cmp.results.first().map(|r| &r.summary) else {
+        return out;
     };
+    let labels: Vec<String> = cmp
+        .results
+        .iter()
+        .map(|r| estimator_label(&r.summary.estimator))
+        .collect();
+    let last = first
+        .first_seed
+        .saturating_add((first.runs as u64).saturating_sub(1));
     let _ = writeln!(
         out,
-        "  {:<28} {:>21} {:>21}",
-        "reached the goal",
-        format!("{:.1} %", 100.0 * m.success_rate),
-        format!("{:.1} %", 100.0 * e.success_rate)
+        "{}: scenario {}, seeds {}..={} ({} runs each)",
+        labels.join(" vs "),
+        first.scenario,
+        first.first_seed,
+        last,
+        first.runs
     );
-    if m.errors + e.errors > 0 {
-        let _ = writeln!(
-            out,
-            "  {:<28} {:>21} {:>21}",
-            "FAILED runs (not in stats)", m.errors, e.errors
+    let line = |out: &mut String, label: &str, cells: Vec<String>| {
+        let _ = write!(out, "  {label:<28}");
+        for c in cells {
+            let _ = write!(out, " {c:>21}");
+        }
+        out.push('\n');
+    };
+    line(
+        &mut out,
+        "",
+        labels
+            .iter()
+            .map(|l| format!("{l} mean / median"))
+            .collect(),
+    );
+    let summaries: Vec<&Summary> = cmp.results.iter().map(|r| &r.summary).collect();
+    line(
+        &mut out,
+        "reached the goal",
+        summaries
+            .iter()
+            .map(|s| format!("{:.1} %", 100.0 * s.success_rate))
+            .collect(),
+    );
+    if summaries.iter().any(|s| s.errors > 0) {
+        line(
+            &mut out,
+            "FAILED runs (not in stats)",
+            summaries.iter().map(|s| s.errors.to_string()).collect(),
         );
     }
-    row(
-        &mut out,
-        "final truth-goal distance",
-        &m.final_truth_distance,
-        &e.final_truth_distance,
-    );
-    row(
-        &mut out,
-        "final estimation error",
-        &m.final_estimation_error,
-        &e.final_estimation_error,
-    );
-    row(&mut out, "RMSE px (m)", &m.rmse[0], &e.rmse[0]);
-    row(&mut out, "RMSE py (m)", &m.rmse[1], &e.rmse[1]);
-    row(&mut out, "RMSE theta (rad)", &m.rmse[2], &e.rmse[2]);
-    row(&mut out, "steps", &m.steps, &e.steps);
-    let _ = writeln!(
-        out,
-        "  {:<28} {:>21} {:>21}",
-        "estimator time p50 / p99",
-        format!(
-            "{} / {}",
-            time(cmp.mhe.timing.estimator_time.p50),
-            time(cmp.mhe.timing.estimator_time.p99)
-        ),
-        format!(
-            "{} / {}",
-            time(cmp.ekf.timing.estimator_time.p50),
-            time(cmp.ekf.timing.estimator_time.p99)
-        )
-    );
-    let _ = writeln!(
-        out,
-        "  {:<28} {:>21} {:>21}",
-        "estimator fallbacks", m.estimator_fallbacks, e.estimator_fallbacks
-    );
-    let p = &cmp.paired;
-    let _ = writeln!(
-        out,
-        "  seed by seed ({} seeds), smaller is better, MHE / EKF wins:",
-        p.seeds
-    );
-    for (label, c) in [
-        ("final truth-goal distance", p.final_truth_distance),
-        ("final estimation error", p.final_estimation_error),
-        ("position RMSE", p.position_rmse),
-        ("heading RMSE", p.heading_rmse),
-    ] {
-        let _ = writeln!(out, "    {label:<26} {:>5} / {:<5}", c[0], c[1]);
+    let cell = |s: &Stats| {
+        if s.count > 0 {
+            format!("{:>10} {:>10}", num(s.mean), num(s.percentiles.median))
+        } else {
+            format!("{:>10} {:>10}", "-", "-")
+        }
+    };
+    let rows: Vec<Vec<(String, Stats)>> = summaries.iter().map(|s| stat_rows(s)).collect();
+    for (i, (label, _)) in rows[0].iter().enumerate() {
+        if label.starts_with("final estimate-goal") {
+            continue;
+        }
+        let cells = rows
+            .iter()
+            .map(|r| r.get(i).map_or("-".to_string(), |(_, s)| cell(s)))
+            .collect();
+        line(&mut out, label, cells);
     }
+    line(
+        &mut out,
+        "estimator time p50 / p99",
+        cmp.results
+            .iter()
+            .map(|r| {
+                let t = &r.timing.estimator_time;
+                format!("{} / {}", time(t.p50), time(t.p99))
+            })
+            .collect(),
+    );
+    line(
+        &mut out,
+        "estimator fallbacks",
+        summaries
+            .iter()
+            .map(|s| s.estimator_fallbacks.to_string())
+            .collect(),
+    );
     let _ = writeln!(
         out,
-        "    {:<26} {:>5} / {:<5}",
-        "reached the goal (only)", p.reached_goal[0], p.reached_goal[1]
+        "  seed by seed ({} seeds), strictly best on how many seeds, {}:",
+        cmp.seeds_compared,
+        labels.join(" / ")
     );
+    let wins_row = |out: &mut String, label: &str, f: &dyn Fn(&Wins) -> usize| {
+        let counts: Vec<String> = cmp.wins.iter().map(|w| f(w).to_string()).collect();
+        let _ = writeln!(out, "    {label:<26} {}", counts.join(" / "));
+    };
+    wins_row(&mut out, "final truth-goal distance", &|w| {
+        w.final_truth_distance
+    });
+    wins_row(&mut out, "final estimation error", &|w| {
+        w.final_estimation_error
+    });
+    for (i, name) in first.states.iter().enumerate() {
+        wins_row(&mut out, &format!("RMSE {name}"), &|w| {
+            w.rmse.get(i).copied().unwrap_or(0)
+        });
+    }
+    wins_row(&mut out, "reached the goal (alone)", &|w| {
+        w.reached_goal_alone
+    });
     out
 }
