@@ -1,5 +1,6 @@
 //! Monte Carlo over seeds: the same result whatever the number of jobs, the files it
-//! writes, the MHE-vs-EKF comparison, and (ignored, release) the 1000-seed check.
+//! writes, the comparison of estimators, shards merged byte for byte like one run, the
+//! bound hook, and (ignored, release) the 1000-seed check.
 //!
 //! The normal suite runs the `workshop` scenario (short: 100 steps at most, N = 10) with
 //! the growing start-up, which a debug build runs in about half a second a seed with the
@@ -16,7 +17,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use recede::scenario::{EstimatorKind, Scenario, Startup, Weighting};
-use recede_cli::montecarlo::{self, MonteCarloError, MonteCarloResult, CSV_HEADER};
+use recede_cli::montecarlo::{self, Folder, MonteCarloError, MonteCarloResult, Options};
+
+const BOTH: [EstimatorKind; 2] = [EstimatorKind::Mhe, EstimatorKind::Ekf];
+
+fn header(result: &MonteCarloResult) -> Vec<String> {
+    montecarlo::csv_columns(&result.meta.states, false, true)
+}
 
 /// The workshop scenario with the growing start-up (quick in a debug build).
 fn workshop() -> Scenario {
@@ -34,9 +41,9 @@ fn scratch_dir(name: &str) -> PathBuf {
 /// The reproducible columns of `runs.csv` (everything before the wall-clock ones), and the
 /// error column.
 fn reproducible_csv(result: &MonteCarloResult) -> Vec<String> {
-    let header: Vec<&str> = CSV_HEADER.split(',').collect();
+    let header = header(result);
     let first_time = header.iter().position(|h| h.ends_with("_s")).unwrap();
-    montecarlo::runs_csv(result)
+    montecarlo::runs_csv(result, true)
         .lines()
         .map(|line| {
             let fields: Vec<&str> = line.splitn(header.len(), ',').collect();
@@ -55,29 +62,29 @@ fn assert_healthy(result: &MonteCarloResult) {
         s.errors,
         0,
         "{:?}",
-        result.runs.iter().find(|r| r.outcome.error.is_some())
+        result.runs.iter().find(|r| !r.outcome.finished())
     );
     assert_eq!(s.panics, 0);
     assert_eq!(s.non_finite_runs, 0);
     for r in &result.runs {
         let o = &r.outcome;
         assert_eq!(o.non_finite, 0, "seed {}", o.seed);
-        let numbers = [
-            o.final_time,
-            o.final_estimate_distance,
-            o.final_truth_distance,
+        let s = &o.summary;
+        let mut numbers = vec![
+            s.final_time,
+            s.final_estimate_distance,
+            s.final_truth_distance,
             o.final_estimation_error,
-            o.rmse[0],
-            o.rmse[1],
-            o.rmse[2],
         ];
+        numbers.extend(&s.rmse);
+        assert_eq!(s.rmse.len(), result.meta.states.len());
         assert!(
             numbers.iter().all(|v| v.is_finite()),
             "seed {}: {o:?}",
             o.seed
         );
     }
-    let json = montecarlo::summary_json(result).unwrap();
+    let json = montecarlo::summary_json(result, true).unwrap();
     assert!(
         !json.contains("NaN") && !json.contains("null") && !json.contains("inf"),
         "{json}"
@@ -103,7 +110,7 @@ fn the_result_is_the_same_whatever_the_number_of_jobs() {
     let seeds: Vec<u64> = one.runs.iter().map(|r| r.outcome.seed).collect();
     assert_eq!(seeds, (10..14).collect::<Vec<_>>());
     // The seeds differ from each other.
-    assert!(one.runs[0].outcome.rmse != one.runs[1].outcome.rmse);
+    assert!(one.runs[0].outcome.summary.rmse != one.runs[1].outcome.summary.rmse);
 }
 
 #[test]
@@ -125,9 +132,13 @@ fn fifty_seeds_of_the_workshop_scenario_with_the_ekf() {
     let s = &result.summary;
     assert_eq!((s.runs, s.first_seed, s.estimator.as_str()), (50, 0, "ekf"));
     assert!(s.success_rate >= 0.9, "{s:?}");
-    assert!(s.final_truth_distance.median < 0.2, "{s:?}");
-    assert!(s.rmse[0].median < 0.1 && s.rmse[1].median < 0.1, "{s:?}");
-    let steps: usize = result.runs.iter().map(|r| r.outcome.steps).sum();
+    assert!(s.final_truth_distance.median() < 0.2, "{s:?}");
+    assert!(
+        s.rmse[0].median() < 0.1 && s.rmse[1].median() < 0.1,
+        "{s:?}"
+    );
+    assert_eq!(s.states, ["px", "py", "theta"]);
+    let steps: usize = result.runs.iter().map(|r| r.outcome.summary.steps).sum();
     assert_eq!(result.timing.mpc_time.solves, steps);
     let table = montecarlo::format_table(&result);
     println!("{table}");
@@ -140,7 +151,7 @@ fn write_makes_the_csv_the_summary_and_the_figure() {
     let scenario = workshop();
     let result = montecarlo::run(&scenario, 0..4, 2, |_| {}).unwrap();
     let dir = scratch_dir("write");
-    let written = montecarlo::write(&dir, &result).unwrap();
+    let written = montecarlo::write(&dir, &result, true).unwrap();
     let names: Vec<String> = written
         .iter()
         .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
@@ -171,9 +182,14 @@ fn write_makes_the_csv_the_summary_and_the_figure() {
     );
     let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines[0], CSV_HEADER);
+    assert_eq!(lines[0], header(&result).join(","));
+    assert!(
+        lines[0].contains(",rmse_px,rmse_py,rmse_theta,"),
+        "{}",
+        lines[0]
+    );
     assert_eq!(lines.len(), 5);
-    let columns = CSV_HEADER.split(',').count();
+    let columns = header(&result).len();
     for (line, seed) in lines[1..].iter().zip(0..) {
         assert_eq!(line.split(',').count(), columns, "{line}");
         assert!(line.starts_with(&format!("{seed},")), "{line}");
@@ -183,7 +199,9 @@ fn write_makes_the_csv_the_summary_and_the_figure() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(json["runs"], 4);
     assert_eq!(json["scenario"], "workshop");
-    assert!(json["final_truth_distance"]["p95"].is_number());
+    assert!(json["final_truth_distance"]["p90"].is_number());
+    assert_eq!(json["states"][2], "theta");
+    assert!(json.get("rmse_over_bound").is_none(), "no bound, no ratio");
     assert!(json["rmse"][2]["median"].is_number());
     assert!(json["timing"]["mpc_time"]["p99"].is_number());
     assert_eq!(json["timing"]["jobs"], 2);
@@ -195,39 +213,57 @@ fn write_makes_the_csv_the_summary_and_the_figure() {
 }
 
 #[test]
-fn compare_runs_the_mhe_and_the_ekf_on_the_same_seeds() {
+fn compare_runs_each_estimator_on_the_same_seeds() {
     let scenario = workshop();
     let calls = AtomicUsize::new(0);
-    let cmp = montecarlo::compare(&scenario, 5..9, 2, |_| {
+    let options = Options {
+        jobs: 2,
+        ..Options::default()
+    };
+    let cmp = montecarlo::compare(&scenario, &BOTH, 5..9, &options, |_| {
         calls.fetch_add(1, Ordering::Relaxed);
     })
     .unwrap();
     assert_eq!(calls.load(Ordering::Relaxed), 8);
-    assert_eq!(cmp.mhe.summary.estimator, "mhe");
-    assert_eq!(cmp.ekf.summary.estimator, "ekf");
-    assert_eq!(cmp.ekf.scenario.estimator.kind, EstimatorKind::Ekf);
-    assert_eq!(cmp.paired.seeds, 4);
-    assert_healthy(&cmp.mhe);
-    assert_healthy(&cmp.ekf);
+    let (mhe, ekf) = (&cmp.results[0], &cmp.results[1]);
+    assert_eq!(mhe.summary.estimator, "mhe");
+    assert_eq!(ekf.summary.estimator, "ekf");
+    assert_eq!(cmp.seeds_compared, 4);
+    assert_healthy(mhe);
+    assert_healthy(ekf);
+    // On every seed and metric at most one estimator is strictly best.
+    for metric in [
+        cmp.wins
+            .iter()
+            .map(|w| w.final_truth_distance)
+            .sum::<usize>(),
+        cmp.wins.iter().map(|w| w.rmse[2]).sum::<usize>(),
+    ] {
+        assert!(metric <= 4, "{:?}", cmp.wins);
+    }
     // The EKF is one closed-form update a step.
-    assert!(cmp
-        .ekf
+    assert!(ekf
         .runs
         .iter()
-        .all(|r| r.outcome.estimator_iterations.max == 0.0));
-    // The same as two separate runs with the estimator overridden.
-    let ekf = montecarlo::run(
+        .all(|r| r.outcome.summary.estimator_iterations.max == 0.0));
+    // The same as a separate run with the estimator overridden.
+    let alone = montecarlo::run(
         &montecarlo::with_estimator(&scenario, EstimatorKind::Ekf),
         5..9,
         1,
         |_| {},
     )
     .unwrap();
-    assert_eq!(ekf.outcomes(), cmp.ekf.outcomes());
+    assert_eq!(alone.outcomes(), ekf.outcomes());
+    // The list is taken in the order given.
+    let reversed =
+        montecarlo::compare(&scenario, &[EstimatorKind::Ekf], 5..9, &options, |_| {}).unwrap();
+    assert_eq!(reversed.results[0].outcomes(), ekf.outcomes());
     let table = montecarlo::format_comparison(&cmp);
     assert!(table.contains("MHE vs EKF"), "{table}");
+    assert!(table.contains("RMSE theta"), "{table}");
     let dir = scratch_dir("compare");
-    montecarlo::write_comparison(&dir, &cmp).unwrap();
+    montecarlo::write_comparison(&dir, &cmp, true).unwrap();
     for f in [
         "comparison.json",
         "distributions.png",
@@ -242,8 +278,165 @@ fn compare_runs_the_mhe_and_the_ekf_on_the_same_seeds() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("comparison.json")).unwrap())
             .unwrap();
-    assert_eq!(json["paired"]["seeds"], 4);
-    assert_eq!(json["ekf"]["estimator"], "ekf");
+    assert_eq!(json["seeds_compared"], 4);
+    assert_eq!(json["estimators"][1], "ekf");
+    assert_eq!(json["summaries"][1]["estimator"], "ekf");
+    std::fs::remove_dir_all(&dir).unwrap();
+    let err = montecarlo::compare(&scenario, &[EstimatorKind::Mhe; 2], 5..9, &options, |_| {
+        panic!("nothing may run")
+    })
+    .unwrap_err();
+    assert!(matches!(err, MonteCarloError::Estimators(_)), "{err}");
+}
+
+/// The bytes of every file under `dir`, by path relative to it.
+fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                out.push((rel, std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn two_shards_of_three_seeds_merge_into_one_run_of_six_byte_for_byte() {
+    let scenario = workshop();
+    let dir = scratch_dir("shards");
+    let whole = montecarlo::run(&scenario, 0..6, 2, |_| {}).unwrap();
+    montecarlo::write(&dir.join("whole"), &whole, false).unwrap();
+    // Shards written in either order; merged from the folders alone.
+    for (name, seeds) in [("b", 3..6), ("a", 0..3)] {
+        let shard = montecarlo::run(&scenario, seeds, 1, |_| {}).unwrap();
+        montecarlo::write(&dir.join(name), &shard, false).unwrap();
+    }
+    let (merged, timed) = montecarlo::merge_folders(&[dir.join("b"), dir.join("a")]).unwrap();
+    assert!(!timed);
+    let Folder::Single(merged) = merged else {
+        panic!("a single estimator's shards")
+    };
+    assert_eq!(merged.outcomes(), whole.outcomes());
+    assert_eq!(merged.summary, whole.summary);
+    montecarlo::write(&dir.join("merged"), &merged, false).unwrap();
+    let (a, b) = (files(&dir.join("whole")), files(&dir.join("merged")));
+    assert_eq!(a.len(), 4);
+    for ((name_a, bytes_a), (name_b, bytes_b)) in a.iter().zip(&b) {
+        assert_eq!(name_a, name_b);
+        assert!(bytes_a == bytes_b, "{name_a} differs");
+    }
+    // Comparisons merge too, estimator by estimator.
+    let options = Options {
+        jobs: 2,
+        ..Options::default()
+    };
+    let whole = montecarlo::compare(&scenario, &BOTH, 0..4, &options, |_| {}).unwrap();
+    montecarlo::write_comparison(&dir.join("cmp-whole"), &whole, false).unwrap();
+    for (name, seeds) in [("c1", 0..1), ("c2", 1..4)] {
+        let shard = montecarlo::compare(&scenario, &BOTH, seeds, &options, |_| {}).unwrap();
+        montecarlo::write_comparison(&dir.join(name), &shard, false).unwrap();
+    }
+    let (merged, _) = montecarlo::merge_folders(&[dir.join("c1"), dir.join("c2")]).unwrap();
+    let Folder::Comparison(merged) = merged else {
+        panic!("comparison shards")
+    };
+    montecarlo::write_comparison(&dir.join("cmp-merged"), &merged, false).unwrap();
+    assert_eq!(
+        files(&dir.join("cmp-whole")),
+        files(&dir.join("cmp-merged"))
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn shards_that_do_not_belong_together_are_refused_by_name() {
+    let scenario = workshop();
+    let dir = scratch_dir("mismatch");
+    let write = |name: &str, scenario: &Scenario, seeds: std::ops::Range<u64>| {
+        let r = montecarlo::run(scenario, seeds, 1, |_| {}).unwrap();
+        montecarlo::write(&dir.join(name), &r, true).unwrap();
+        dir.join(name)
+    };
+    let a = write("a", &scenario, 0..2);
+    let overlap = write("overlap", &scenario, 1..3);
+    let gap = write("gap", &scenario, 3..4);
+    let ekf = write(
+        "ekf",
+        &montecarlo::with_estimator(&scenario, EstimatorKind::Ekf),
+        2..3,
+    );
+    let mut other = scenario.clone();
+    other.mpc.horizon += 1;
+    let other = write("other", &other, 2..3);
+    for (shards, words) in [
+        (vec![a.clone(), overlap], vec!["overlap", "seeds 0..=1"]),
+        (vec![gap, a.clone()], vec!["seeds 2..=2 are missing"]),
+        (vec![a.clone(), ekf], vec!["estimator mhe", "estimator ekf"]),
+        (
+            vec![a.clone(), other],
+            vec!["not shards of one sweep", "digest"],
+        ),
+    ] {
+        let err = montecarlo::merge_folders(&shards).unwrap_err().to_string();
+        for w in words {
+            assert!(err.contains(w), "{w:?} not in {err}");
+        }
+        assert!(
+            err.contains(&*a.to_string_lossy()),
+            "names the folder: {err}"
+        );
+    }
+    // Timed shards merge, with their wall-clock columns.
+    let rest = write("rest", &scenario, 2..4);
+    let (merged, timed) = montecarlo::merge_folders(&[a, rest]).unwrap();
+    assert!(timed);
+    let Folder::Single(merged) = merged else {
+        panic!("single")
+    };
+    assert_eq!(merged.summary.runs, 4);
+    assert!(merged.timing.mpc_time.solves > 0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_bound_gives_rmse_over_bound_columns_and_statistics() {
+    let scenario = workshop();
+    // A stand-in bound (the posterior Cramer-Rao bound plugs in here): half the run's own
+    // RMSE of each state, so that every ratio is exactly 2.
+    let bound = |_: &Scenario, record: &recede::sim::RunRecord| {
+        Some(record.summary.rmse.iter().map(|r| r / 2.0).collect())
+    };
+    let options = Options {
+        jobs: 2,
+        bound: Some(&bound),
+    };
+    let result = montecarlo::run_with(&scenario, 0..3, &options, |_| {}).unwrap();
+    let ratios = result.summary.rmse_over_bound.as_ref().expect("ratios");
+    assert_eq!(ratios.len(), 3);
+    for r in ratios {
+        assert_eq!((r.count, r.mean, r.percentiles.max), (3, 2.0, 2.0));
+    }
+    let csv = montecarlo::runs_csv(&result, false);
+    assert!(
+        csv.lines().next().unwrap().contains(",bound_rmse_theta,"),
+        "{csv}"
+    );
+    let table = montecarlo::format_table(&result);
+    assert!(table.contains("RMSE / bound theta"), "{table}");
+    // Read back, the bound is kept.
+    let dir = scratch_dir("bound");
+    montecarlo::write(&dir, &result, false).unwrap();
+    let (back, _) = montecarlo::read_single(&dir).unwrap();
+    assert_eq!(back.outcomes(), result.outcomes());
+    assert_eq!(back.summary, result.summary);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -255,7 +448,10 @@ fn bad_input_is_an_error_before_anything_runs() {
     scenario.mpc.horizon = 0;
     let err = montecarlo::run(&scenario, 0..2, 1, |_| panic!("nothing may run")).unwrap_err();
     assert_eq!(err.to_string(), "mpc.horizon: must be at least 1, got 0");
-    let err = montecarlo::compare(&scenario, 0..2, 1, |_| panic!("nothing may run")).unwrap_err();
+    let err = montecarlo::compare(&scenario, &BOTH, 0..2, &Options::default(), |_| {
+        panic!("nothing may run")
+    })
+    .unwrap_err();
     assert!(matches!(err, MonteCarloError::Scenario(_)), "{err}");
     assert_eq!(montecarlo::seeds(u64::MAX - 1, 5), u64::MAX - 1..u64::MAX);
     let scenario = Scenario::builtin("workshop").unwrap();
@@ -278,7 +474,7 @@ fn a_thousand_seeds_of_the_seed_scenario() {
     assert_healthy(&result);
     assert_eq!(result.summary.runs, 1000);
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("montecarlo-seed-1000");
-    montecarlo::write(&dir, &result).unwrap();
+    montecarlo::write(&dir, &result, true).unwrap();
     println!("files in {}", dir.display());
 }
 
@@ -293,14 +489,17 @@ fn mhe_versus_ekf_on_200_seeds() {
                 let mut scenario = Scenario::builtin(name).unwrap();
                 scenario.estimator.startup = startup;
                 scenario.estimator.weighting = weighting;
-                let cmp = montecarlo::compare(&scenario, 0..200, 2, |_| {}).unwrap();
+                let options = Options {
+                    jobs: 2,
+                    ..Options::default()
+                };
+                let cmp = montecarlo::compare(&scenario, &BOTH, 0..200, &options, |_| {}).unwrap();
                 println!("### {name}, start-up {startup:?}, MHE weighting {weighting:?}");
                 print!("{}", montecarlo::format_comparison(&cmp));
-                assert_healthy(&cmp.mhe);
-                assert_healthy(&cmp.ekf);
+                cmp.results.iter().for_each(assert_healthy);
                 let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
                     .join(format!("compare-{name}-{startup:?}-{weighting:?}-200").to_lowercase());
-                montecarlo::write_comparison(&dir, &cmp).unwrap();
+                montecarlo::write_comparison(&dir, &cmp, true).unwrap();
                 println!("files in {}", dir.display());
             }
         }

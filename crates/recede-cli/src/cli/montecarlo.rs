@@ -126,7 +126,7 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     }
     let Some(seeds) = mc::checked_seeds(args.first_seed, args.runs) else {
         return Err(CliError::bad_input(format!(
-            "--first-seed {} with --runs {}: the seeds would go past the largest seed, {}; \
+            "--first-seed (--seed) {} with --runs {}: the seeds would go past the largest seed, {}; \
              with --runs {} the first seed can be at most {}",
             args.first_seed,
             args.runs,

@@ -303,3 +303,82 @@ pub fn format_comparison(cmp: &Comparison) -> String {
     });
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn meta() -> RunMeta {
+        RunMeta::of(&recede::scenario::Scenario::builtin("workshop").unwrap())
+    }
+
+    fn failed(seed: u64, error: RunError) -> SeedRun {
+        SeedRun {
+            outcome: RunOutcome::failed(seed, 3, error),
+            timing: RunTiming::default(),
+        }
+    }
+
+    fn finished(seed: u64, distance: f64) -> SeedRun {
+        let mut run = failed(seed, RunError::Sim(String::new()));
+        run.outcome.error = None;
+        run.outcome.summary.steps = 40;
+        run.outcome.summary.final_truth_distance = distance;
+        run
+    }
+
+    fn result(runs: Vec<SeedRun>) -> MonteCarloResult {
+        MonteCarloResult::from_runs(meta(), runs, TimingSummary::default())
+    }
+
+    #[test]
+    fn failed_runs_are_counted_by_reason_and_left_out_of_the_statistics() {
+        let too_many = || RunError::Sim("num_path: too many".into());
+        let r = result(vec![
+            failed(0, too_many()),
+            finished(1, 0.25),
+            failed(2, too_many()),
+            failed(3, RunError::Panic("index out of bounds".into())),
+        ]);
+        let s = &r.summary;
+        assert_eq!((s.runs, s.errors, s.panics, s.finished), (4, 3, 1, 1));
+        assert_eq!(s.failures.len(), 2);
+        assert_eq!(
+            (s.failures[0].reason.as_str(), s.failures[0].runs),
+            ("num_path: too many", 2)
+        );
+        assert_eq!(
+            (s.failures[1].reason.as_str(), s.failures[1].runs),
+            ("panic: index out of bounds", 1)
+        );
+        // The failed runs' zeros are in no statistic.
+        assert_eq!(s.final_truth_distance.count, 1);
+        assert_eq!(s.final_truth_distance.mean, 0.25);
+        assert_eq!(s.steps.median(), 40.0);
+        let table = format_table(&r);
+        assert!(table.contains("FAILED: 3 of 4 runs (1 panics)"), "{table}");
+        assert!(table.contains("2 x num_path: too many"), "{table}");
+        assert!(table.contains("per run (1 finished)"), "{table}");
+        assert!(table.contains("0.2500"), "{table}");
+        // The error text reads back as the same typed error.
+        for e in [too_many(), RunError::Panic("x".into())] {
+            assert_eq!(RunError::from_text(&e.to_string()), e);
+        }
+    }
+
+    #[test]
+    fn when_every_run_fails_there_are_no_statistics_to_misread() {
+        let boom = || RunError::Sim("boom".into());
+        let r = result(vec![failed(0, boom()), failed(1, boom())]);
+        let table = format_table(&r);
+        assert!(table.contains("FAILED: 2 of 2 runs"), "{table}");
+        assert!(table.contains("no run finished"), "{table}");
+        assert!(!table.contains("final truth-goal distance"), "{table}");
+        let json: serde_json::Value =
+            serde_json::from_str(&summary_json(&r, true).unwrap()).unwrap();
+        assert_eq!(json["finished"], 0);
+        assert!(json["final_truth_distance"]["mean"].is_null(), "{json}");
+        assert_eq!(json["final_truth_distance"]["count"], 0);
+        assert_eq!(json["failures"][0]["runs"], 2);
+    }
+}
