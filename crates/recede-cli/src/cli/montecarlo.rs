@@ -173,7 +173,7 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     } else {
         let r = mc::run_with(&scenario, seeds, &options, progress).map_err(classify)?;
         bar.finish_and_clear();
-        Folder::Single(r)
+        Folder::Single(Box::new(r))
     };
     finish(&out, destination, &result, timing)
 }

@@ -197,7 +197,7 @@ fn draw_figure<DB: DrawingBackend>(
                     .iter()
                     .map(|run| &run.outcome)
                     .filter(|o| o.finished())
-                    .map(|o| metric(o))
+                    .map(metric.as_ref())
                     .filter(|v| v.is_finite())
                     .collect()
             })

@@ -7,7 +7,7 @@ use super::*;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Folder {
     /// `runs.csv` + `summary.json`.
-    Single(MonteCarloResult),
+    Single(Box<MonteCarloResult>),
     /// `comparison.json` + one single folder per estimator.
     Comparison(Comparison),
 }
@@ -288,7 +288,7 @@ pub fn merge_folders(dirs: &[PathBuf]) -> Result<(Folder, bool), MergeError> {
     match &kinds[0] {
         None => {
             let (r, timed) = merge_one(None)?;
-            Ok((Folder::Single(r), timed))
+            Ok((Folder::Single(Box::new(r)), timed))
         }
         Some(estimators) => {
             let mut results = Vec::new();
