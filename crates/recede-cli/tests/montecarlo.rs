@@ -505,3 +505,54 @@ fn mhe_versus_ekf_on_200_seeds() {
         }
     }
 }
+
+/// `recede` in `cwd` with `args`.
+fn recede(cwd: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_recede"))
+        .current_dir(cwd)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn the_command_line_shards_merges_and_compares_any_list() {
+    let cwd = scratch_dir("cli");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let run = |args: &[&str]| {
+        let mut all = vec!["montecarlo", "-s", "workshop", "--no-timing", "-j", "1"];
+        all.extend(args);
+        recede(&cwd, &all)
+    };
+    for (args, code) in [
+        (&["-n", "2", "-o", "a"][..], 0),
+        (&["--first-seed", "2", "-n", "2", "-o", "b"], 0),
+        (&["--seed", "1", "-n", "2", "-o", "overlap"], 0),
+        (&["-n", "4", "-o", "whole"], 0),
+    ] {
+        let out = run(args);
+        assert_eq!(out.status.code(), Some(code), "{args:?}: {out:?}");
+    }
+    let merged = recede(&cwd, &["montecarlo", "merge", "b", "a", "--out", "merged"]);
+    assert_eq!(merged.status.code(), Some(0), "{merged:?}");
+    for f in ["runs.csv", "summary.json", "distributions.svg"] {
+        let a = std::fs::read(cwd.join("whole").join(f)).unwrap();
+        let b = std::fs::read(cwd.join("merged").join(f)).unwrap();
+        assert!(a == b, "{f} differs");
+    }
+    let bad = recede(&cwd, &["montecarlo", "merge", "a", "overlap", "-o", "m2"]);
+    assert_eq!(bad.status.code(), Some(2), "{bad:?}");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("overlap") && err.contains("a (seeds 0..=1)"),
+        "{err}"
+    );
+    assert!(!cwd.join("m2").exists());
+    let cmp = run(&["--compare", "ekf", "-n", "2", "-o", "cmp"]);
+    assert_eq!(cmp.status.code(), Some(0), "{cmp:?}");
+    assert!(cwd.join("cmp/ekf/runs.csv").is_file() && !cwd.join("cmp/mhe").exists());
+    let twice = run(&["--compare", "mhe,mhe", "-n", "2", "-o", "cmp2"]);
+    assert_eq!(twice.status.code(), Some(2), "{twice:?}");
+    assert!(String::from_utf8_lossy(&twice.stderr).contains("mhe is listed twice"));
+    std::fs::remove_dir_all(&cwd).unwrap();
+}

@@ -56,14 +56,22 @@ pub struct MontecarloArgs {
         value_name = "LIST",
         num_args = 0..=1,
         default_missing_value = "mhe,ekf",
-        value_parser = mc::parse_estimators,
+        value_parser = parse_estimator_list,
         conflicts_with = "estimator"
     )]
-    pub compare: Option<Vec<EstimatorKind>>,
+    pub compare: Option<EstimatorList>,
     /// Leave the wall-clock columns out of runs.csv and summary.json, so that the files
     /// depend on the seeds only (byte-identical from run to run, and after a merge).
     #[arg(long)]
     pub no_timing: bool,
+}
+
+/// The estimators of `--compare`, in the order given.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EstimatorList(pub Vec<EstimatorKind>);
+
+fn parse_estimator_list(list: &str) -> Result<EstimatorList, String> {
+    mc::parse_estimators(list).map(EstimatorList)
 }
 
 /// Subcommands of `recede montecarlo`.
@@ -149,7 +157,7 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     } else {
         jobs
     };
-    let estimators = args.compare.as_deref().unwrap_or_default();
+    let estimators = args.compare.as_ref().map_or(&[][..], |l| &l.0[..]);
     let total = args.runs * estimators.len().max(1) as u64;
     let out = args
         .out
