@@ -20,6 +20,7 @@ pub mod estimation_limit;
 pub mod estimator;
 pub mod mhe;
 pub mod model;
+pub mod montecarlo;
 pub mod mpc;
 pub mod noise;
 pub mod ocp;
