@@ -195,9 +195,6 @@ fn output_errors() {
     assert_eq!(outputs.output_names(), ["y0", "y1"]);
     assert!(matches!(
         EquationMeasurement::<3>::new(&ok).unwrap_err(),
-        EquationError::DimensionMismatch {
-            what: "states",
-            ..
-        }
+        EquationError::DimensionMismatch { what: "states", .. }
     ));
 }

@@ -15,8 +15,8 @@ use recede::model::equations::{
     EquationModelSpec, EquationOutputSpec, EquationOutputs, Equations, PoseSpec,
 };
 use recede::model::{
-    measure, Discretized, Dynamics, Integrator, Measurement, RangeBearing, RhsDerivatives,
-    Scalar, Unicycle,
+    measure, Discretized, Dynamics, Integrator, Measurement, RangeBearing, RhsDerivatives, Scalar,
+    Unicycle,
 };
 use recede::mpc::Mpc;
 use recede::ocp::{Bounds, TrackingOcp};

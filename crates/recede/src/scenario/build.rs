@@ -4,12 +4,15 @@
 //! The model kind is dispatched on once, here, to a loop monomorphised for its dimensions;
 //! adding a model is its file plus one line in [`build`] and [`build_planner`].
 
+use super::equations::with_dims;
 use super::{EstimatorKind, ModelConfig, Scenario, SensorConfig, Startup};
 use crate::ekf::Ekf;
 use crate::estimator::{EkfEstimator, Estimator, MheEstimator};
 use crate::mhe::Mhe;
+use crate::model::equations::EquationDynamics;
 use crate::model::{
-    Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite, Unicycle,
+    Bicycle, Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite,
+    Unicycle, UnicycleDynamic,
 };
 use crate::mpc::Mpc;
 use crate::noise::NoiseSource;
@@ -18,18 +21,53 @@ use crate::sim::{ClosedLoop, LoopConfig, LoopSettings, RunRecord, SimError, Simu
 use crate::solver::{SettingsError, SolveInfo, SolverSettings};
 
 /// Calls `$body` with `$model` bound to the scenario's model, `$nx` and `$nu` to its
-/// dimensions: the one place that lists the models (one line each).
+/// dimensions: the one place that lists the models (one line each). An equation model is
+/// dispatched on its dimensions over the table of [`with_dims`].
 macro_rules! with_model {
     ($config:expr, $model:ident, $nx:ident, $nu:ident => $body:expr) => {
         match $config {
-            ModelConfig::Unicycle => {
-                const $nx: usize = 3;
-                const $nu: usize = 2;
-                let $model = Unicycle;
-                $body
+            ModelConfig::Unicycle => built!(Unicycle, 3, 2, $model, $nx, $nu => $body),
+            ModelConfig::Bicycle { wheelbase } => {
+                built!(Bicycle::new(*wheelbase), 4, 2, $model, $nx, $nu => $body)
             }
+            ModelConfig::UnicycleDynamic => {
+                built!(UnicycleDynamic, 5, 2, $model, $nx, $nu => $body)
+            }
+            ModelConfig::Equations(e) => match e.compile() {
+                Ok(m) => with_dims!(m.num_states(), m.num_controls(), $nx, $nu,
+                    Err(model_error(format!(
+                        "an equation model has at most {} states and {} controls",
+                        super::MAX_EQUATION_STATES,
+                        super::MAX_EQUATION_CONTROLS
+                    ))
+                    .into()) => {
+                    match EquationDynamics::<$nx, $nu>::from_model(m) {
+                        Ok($model) => $body,
+                        Err(err) => Err(model_error(err.to_string()).into()),
+                    }
+                }),
+                Err(err) => Err(model_error(err.to_string()).into()),
+            },
         }
     };
+}
+
+/// One model of fixed dimensions.
+macro_rules! built {
+    ($value:expr, $n:literal, $m:literal, $model:ident, $nx:ident, $nu:ident => $body:expr) => {{
+        const $nx: usize = $n;
+        const $nu: usize = $m;
+        let $model = $value;
+        $body
+    }};
+}
+
+/// The model could not be built (only for a scenario that skipped validation).
+fn model_error(reason: String) -> SettingsError {
+    SettingsError {
+        field: "model",
+        reason,
+    }
 }
 
 /// The closed loop of `scenario` (which must be valid: [`Scenario::validate`]).
@@ -52,22 +90,42 @@ pub fn run(
 }
 
 /// The sensors of `scenario` ([`Scenario::sensor_list`]), reading the model's planar pose.
+///
+/// The scenario must be valid: an equation sensor that does not compile is left out (see
+/// [`try_sensors`]).
 pub fn sensors(scenario: &Scenario) -> SensorSuite {
-    let pose = scenario.model_info().pose;
+    try_sensors(scenario).unwrap_or_else(|_| {
+        let mut s = scenario.clone();
+        s.sensors
+            .retain(|c| !matches!(c, SensorConfig::Equations(_)));
+        try_sensors(&s).unwrap_or_else(|_| SensorSuite::new(Vec::new()))
+    })
+}
+
+/// The sensors of `scenario`, or the error of an equation sensor that does not compile.
+pub fn try_sensors(scenario: &Scenario) -> Result<SensorSuite, super::ScenarioError> {
+    let info = scenario.model_info();
+    let pose = info.pose;
     let position = pose.map_or([0, 1], |p| [p.x, p.y]);
     let heading = pose.and_then(|p| p.heading).unwrap_or(0);
     let list = scenario
         .sensor_list()
         .into_iter()
-        .map(|c| match c {
-            SensorConfig::RangeBearing { landmarks, .. } => Sensor::RangeBearing(
-                RangeBearing::new(landmarks.iter().map(|l| arr(l)).collect(), position),
-            ),
-            SensorConfig::Position { .. } => Sensor::Position(PositionFix { position }),
-            SensorConfig::Heading { .. } => Sensor::Heading(Heading { heading }),
+        .enumerate()
+        .map(|(k, c)| {
+            Ok(match c {
+                SensorConfig::RangeBearing { landmarks, .. } => Sensor::RangeBearing(
+                    RangeBearing::new(landmarks.iter().map(|l| arr(l)).collect(), position),
+                ),
+                SensorConfig::Position { .. } => Sensor::Position(PositionFix { position }),
+                SensorConfig::Heading { .. } => Sensor::Heading(Heading { heading }),
+                SensorConfig::Equations(e) => {
+                    Sensor::Equations(e.compile(&info.states, &format!("sensors[{k}]"))?)
+                }
+            })
         })
-        .collect();
-    SensorSuite::new(list)
+        .collect::<Result<_, super::ScenarioError>>()?;
+    Ok(SensorSuite::new(list))
 }
 
 /// The first `N` entries of `v` as an array (validation has checked the length).
@@ -195,7 +253,7 @@ fn closed_loop<M, const NX: usize, const NU: usize>(
 where
     M: Dynamics<NX, NU> + Clone + Send + 'static,
 {
-    let sensors = sensors(s);
+    let sensors = try_sensors(s).map_err(|e| SimError::from(model_error(e.to_string())))?;
     Ok(ClosedLoop {
         plant: Discretized::new(model.clone(), s.dt, s.integrator),
         controller: mpc(model.clone(), s, settings.mpc.clone())?,

@@ -3,7 +3,8 @@
 //! A scenario without them is the seed's: the unicycle, and one range-bearing sensor at the
 //! origin whose noise is `noise.sensor_std`.
 
-use crate::model::{Dynamics, PlanarPose, Unicycle};
+use super::equations::{EquationModelConfig, EquationSensorConfig};
+use crate::model::{Bicycle, Dynamics, PlanarPose, Unicycle, UnicycleDynamic};
 use serde::{Deserialize, Serialize};
 
 /// The `[model]` table: the robot's dynamics and their parameters.
@@ -13,6 +14,16 @@ pub enum ModelConfig {
     /// The seed's unicycle: states `[px, py, theta]`, controls `[v, omega]`.
     #[default]
     Unicycle,
+    /// A kinematic car: states `[px, py, theta, delta]`, controls `[v, delta_rate]`.
+    Bicycle {
+        /// Distance between the axles, m (`> 0`).
+        wheelbase: f64,
+    },
+    /// A differential drive at acceleration level: states `[px, py, theta, v, omega]`,
+    /// controls `[a, alpha]`.
+    UnicycleDynamic,
+    /// A model written as equations (see [`EquationModelConfig`]).
+    Equations(EquationModelConfig),
 }
 
 /// What validation and the figures need to know about a model: its names and pose.
@@ -53,6 +64,9 @@ impl ModelConfig {
     pub fn info(&self) -> ModelInfo {
         match self {
             ModelConfig::Unicycle => info_of("unicycle", &Unicycle),
+            ModelConfig::Bicycle { wheelbase } => info_of("bicycle", &Bicycle::new(*wheelbase)),
+            ModelConfig::UnicycleDynamic => info_of("unicycle_dynamic", &UnicycleDynamic),
+            ModelConfig::Equations(e) => e.info(),
         }
     }
 }
@@ -81,6 +95,8 @@ pub enum SensorConfig {
         /// Noise, rad.
         std: f64,
     },
+    /// Outputs written as equations of the model's states (see [`EquationSensorConfig`]).
+    Equations(EquationSensorConfig),
 }
 
 fn origin() -> Vec<Vec<f64>> {
@@ -94,6 +110,7 @@ impl SensorConfig {
             SensorConfig::RangeBearing { .. } => "range_bearing",
             SensorConfig::Position { .. } => "position",
             SensorConfig::Heading { .. } => "heading",
+            SensorConfig::Equations(_) => "equations",
         }
     }
 
@@ -105,6 +122,7 @@ impl SensorConfig {
             }
             SensorConfig::Position { std } => std.clone(),
             SensorConfig::Heading { std } => vec![*std],
+            SensorConfig::Equations(e) => e.std.clone(),
         }
     }
 }

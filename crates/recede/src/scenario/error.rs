@@ -50,6 +50,16 @@ pub enum ScenarioError {
         /// What is wrong in it.
         error: Box<ScenarioError>,
     },
+    /// An equation model or sensor was rejected: the message names the TOML field, the
+    /// equation and the column, e.g.
+    /// `model.rhs[2] ("v*tan(delta)/L"), column 14: unknown symbol 'L'`.
+    #[error("{}", equation_message(prefix, error))]
+    Equations {
+        /// The TOML table the equations are in (`model`, `sensors[1]`).
+        prefix: String,
+        /// The equations' error.
+        error: crate::model::equations::EquationError,
+    },
     /// The scenario could not be written as TOML.
     #[error("cannot write the scenario as TOML: {0}")]
     Serialize(#[from] toml::ser::Error),
@@ -71,7 +81,32 @@ impl ScenarioError {
                 Some(field)
             }
             ScenarioError::InFile { error, .. } => error.field(),
+            ScenarioError::Equations { prefix, .. } => Some(prefix),
             _ => None,
         }
+    }
+}
+
+/// The location of an equation error, if it has one.
+fn location(
+    error: &crate::model::equations::EquationError,
+) -> Option<&crate::model::equations::Location> {
+    use crate::model::equations::EquationError as E;
+    match error {
+        E::Syntax { at, .. }
+        | E::UnknownSymbol { at, .. }
+        | E::UnknownFunction { at, .. }
+        | E::WrongArity { at, .. } => Some(at),
+        _ => None,
+    }
+}
+
+/// `model.rhs[2] (...), column 14: ...` for an error in an equation, `model: ...` for one
+/// in the declarations.
+fn equation_message(prefix: &str, error: &crate::model::equations::EquationError) -> String {
+    if location(error).is_some() {
+        format!("{prefix}.{error}")
+    } else {
+        format!("{prefix}: {error}")
     }
 }

@@ -11,7 +11,7 @@
 //! let seed = Scenario::builtin("seed").unwrap();
 //! assert_eq!(seed.steps_limit(), 400);
 //! assert_eq!(seed.mpc.horizon, 30);
-//! assert_eq!(scenario::builtin_names(), ["seed", "workshop", "tracking", "obstacle"]);
+//! assert_eq!(&scenario::builtin_names()[..4], ["seed", "workshop", "tracking", "obstacle"]);
 //!
 //! // Edit a preset's text and load it back: every problem is found before anything runs.
 //! let text = scenario::builtin_toml("seed").unwrap().replace("horizon = 30", "horizon = 0");
@@ -19,17 +19,22 @@
 //! assert_eq!(err.to_string(), "mpc.horizon: must be at least 1, got 0");
 //! ```
 //!
-//! The four presets ([`builtin_names`]) are TOML files compiled into the library;
+//! The presets ([`builtin_names`]) are TOML files compiled into the library;
 //! [`builtin_toml`] returns the commented text, the template to copy and edit.
 
 pub mod build;
 mod components;
+mod equations;
 mod error;
 mod presets;
 mod validate;
 
 pub use build::{build, build_planner, run, Plan, Planner};
 pub use components::{ModelConfig, ModelInfo, SensorConfig};
+pub use equations::{
+    EquationModelConfig, EquationSensorConfig, PoseConfig, MAX_EQUATION_CONTROLS,
+    MAX_EQUATION_STATES,
+};
 pub use error::ScenarioError;
 pub use presets::{builtin_names, builtin_toml, DEFAULT_SCENARIO};
 pub use validate::{MAX_HORIZON, MAX_STEPS};

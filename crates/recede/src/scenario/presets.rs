@@ -6,17 +6,29 @@ use super::ScenarioError;
 pub const DEFAULT_SCENARIO: &str = "seed";
 
 /// Name and TOML text of each built-in scenario, in the order [`builtin_names`] lists them.
-const PRESETS: [(&str, &str); 4] = [
+const PRESETS: [(&str, &str); 8] = [
     ("seed", include_str!("presets/seed.toml")),
     ("workshop", include_str!("presets/workshop.toml")),
     ("tracking", include_str!("presets/tracking.toml")),
     ("obstacle", include_str!("presets/obstacle.toml")),
+    ("car", include_str!("presets/car.toml")),
+    ("landmarks", include_str!("presets/landmarks.toml")),
+    ("dynamic", include_str!("presets/dynamic.toml")),
+    ("pendulum", include_str!("presets/pendulum.toml")),
 ];
 
-const NAMES: [&str; 4] = [PRESETS[0].0, PRESETS[1].0, PRESETS[2].0, PRESETS[3].0];
+const NAMES: [&str; 8] = {
+    let mut names = [""; 8];
+    let mut i = 0;
+    while i < 8 {
+        names[i] = PRESETS[i].0;
+        i += 1;
+    }
+    names
+};
 
 /// The names of the built-in scenarios: `seed` (the default), `workshop`, `tracking`,
-/// `obstacle`.
+/// `obstacle`, `car`, `landmarks`, `dynamic`, `pendulum`.
 pub fn builtin_names() -> &'static [&'static str] {
     &NAMES
 }

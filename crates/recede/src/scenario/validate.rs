@@ -156,6 +156,10 @@ fn sensors(s: &Scenario) -> Check {
     }
     for (k, sensor) in s.sensors.iter().enumerate() {
         let base = format!("sensors[{k}]");
+        if let SensorConfig::Equations(e) = sensor {
+            super::equations::check_sensor(e, &info, &base)?;
+            continue;
+        }
         let Some(pose) = info.pose else {
             return fail(
                 format!("{base}.kind"),
@@ -185,6 +189,7 @@ fn sensors(s: &Scenario) -> Check {
                 length(&f, std, 2, "[x, y]")?;
                 positive_all(&f, std)?;
             }
+            SensorConfig::Equations(_) => {}
             SensorConfig::Heading { std } => {
                 if pose.heading.is_none() {
                     return fail(
@@ -389,6 +394,7 @@ fn noise(s: &Scenario) -> Check {
         let std = match sensor {
             SensorConfig::RangeBearing { std, .. } | SensorConfig::Position { std } => std.clone(),
             SensorConfig::Heading { std } => vec![*std],
+            SensorConfig::Equations(e) => e.std.clone(),
         };
         let field = format!("sensors[{k}].std");
         if let SensorConfig::Heading { .. } = sensor {
@@ -575,6 +581,7 @@ fn obstacles(s: &Scenario) -> Check {
 pub(super) fn validate(s: &Scenario) -> Check {
     name(s)?;
     timing(s)?;
+    super::equations::check_model(&s.model)?;
     lengths(s)?;
     top_level(s)?;
     mpc(s)?;

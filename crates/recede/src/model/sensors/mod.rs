@@ -15,6 +15,7 @@
 //! assert_eq!(&y[4..], &[3.0, 4.0, 0.5]);
 //! ```
 
+mod equations;
 mod heading;
 mod position;
 mod range_bearing;
@@ -34,6 +35,8 @@ pub enum Sensor {
     Position(PositionFix),
     /// A heading.
     Heading(Heading),
+    /// Outputs written as equations of the state.
+    Equations(super::equations::EquationOutputs),
 }
 
 /// Calls `$body` with `$s` bound to the sensor inside `$sensor`.
@@ -43,6 +46,7 @@ macro_rules! each {
             Sensor::RangeBearing($s) => $body,
             Sensor::Position($s) => $body,
             Sensor::Heading($s) => $body,
+            Sensor::Equations($s) => $body,
         }
     };
 }
