@@ -121,7 +121,7 @@ fn a_model_beyond_the_table_is_refused_naming_the_limit() {
     let table = format!(
         "[model]\nkind = \"equations\"\nstates = [{}]\ncontrols = [\"u\"]\nrhs = [{}]\n",
         states.join(", "),
-        vec!["\"u\""; 9].join(", ")
+        ["\"u\""; 9].join(", ")
     );
     fs::write(cwd.join("big.toml"), with_table(seed, &table)).unwrap();
     let err = bad_input(&recede(

@@ -23,7 +23,7 @@ pub enum ModelConfig {
     /// controls `[a, alpha]`.
     UnicycleDynamic,
     /// A model written as equations (see [`EquationModelConfig`]).
-    Equations(EquationModelConfig),
+    Equations(Box<EquationModelConfig>),
 }
 
 /// What validation and the figures need to know about a model: its names and pose.

@@ -99,7 +99,7 @@ fn parameters(p: &BTreeMap<String, f64>) -> Vec<(String, f64)> {
 pub(super) fn equation_error(prefix: &str, error: EquationError) -> ScenarioError {
     ScenarioError::Equations {
         prefix: prefix.to_string(),
-        error,
+        error: Box::new(error),
     }
 }
 

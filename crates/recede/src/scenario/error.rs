@@ -58,7 +58,7 @@ pub enum ScenarioError {
         /// The TOML table the equations are in (`model`, `sensors[1]`).
         prefix: String,
         /// The equations' error.
-        error: crate::model::equations::EquationError,
+        error: Box<crate::model::equations::EquationError>,
     },
     /// The scenario could not be written as TOML.
     #[error("cannot write the scenario as TOML: {0}")]
