@@ -41,7 +41,16 @@ fn seed() -> Scenario {
 fn presets_parse_validate_and_carry_their_names() {
     assert_eq!(
         builtin_names(),
-        ["seed", "workshop", "tracking", "obstacle"]
+        [
+            "seed",
+            "workshop",
+            "tracking",
+            "obstacle",
+            "car",
+            "landmarks",
+            "dynamic",
+            "pendulum"
+        ]
     );
     assert_eq!(DEFAULT_SCENARIO, "seed");
     for name in builtin_names() {
