@@ -202,7 +202,7 @@ fn unknown_preset_lists_the_known_ones() {
     assert!(matches!(err, ScenarioError::UnknownPreset { .. }));
     assert_eq!(
         err.to_string(),
-        "unknown scenario \"seeed\"; the built-in scenarios are: seed, workshop, tracking, obstacle"
+        "unknown scenario \"seeed\"; the built-in scenarios are: seed, workshop, tracking, obstacle, car, landmarks, dynamic, pendulum"
     );
     assert!(builtin_toml("").is_err());
 }
