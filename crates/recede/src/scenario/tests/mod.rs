@@ -41,7 +41,16 @@ fn seed() -> Scenario {
 fn presets_parse_validate_and_carry_their_names() {
     assert_eq!(
         builtin_names(),
-        ["seed", "workshop", "tracking", "obstacle"]
+        [
+            "seed",
+            "workshop",
+            "tracking",
+            "obstacle",
+            "car",
+            "landmarks",
+            "dynamic",
+            "pendulum"
+        ]
     );
     assert_eq!(DEFAULT_SCENARIO, "seed");
     for name in builtin_names() {
@@ -193,7 +202,7 @@ fn unknown_preset_lists_the_known_ones() {
     assert!(matches!(err, ScenarioError::UnknownPreset { .. }));
     assert_eq!(
         err.to_string(),
-        "unknown scenario \"seeed\"; the built-in scenarios are: seed, workshop, tracking, obstacle"
+        "unknown scenario \"seeed\"; the built-in scenarios are: seed, workshop, tracking, obstacle, car, landmarks, dynamic, pendulum"
     );
     assert!(builtin_toml("").is_err());
 }
