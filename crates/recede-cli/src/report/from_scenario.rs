@@ -98,6 +98,13 @@ pub fn sensor_view(
                 names.push("heading".to_string());
                 v.angle_outputs.push(true);
             }
+            SensorConfig::Equations(e) => {
+                names.push(format!("{} equation outputs", e.outputs.len()));
+                // No flags means no angles; otherwise one flag per output.
+                v.angle_outputs.extend(
+                    (0..e.outputs.len()).map(|i| e.angles.get(i).copied().unwrap_or(false)),
+                );
+            }
         }
     }
     v.title = if names.is_empty() {
