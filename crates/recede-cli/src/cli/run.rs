@@ -5,16 +5,16 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::Args;
-use recede::noise;
+use recede::noise::{self, NoiseSource};
 use recede::scenario::{self as scenarios, ReferenceKind, Scenario, DEFAULT_SCENARIO};
 use recede::sim::record::{RunSummary, StepRecord};
-use recede::sim::{LoopSettings, RunOutput, SimError};
+use recede::sim::{LoopSettings, RunOutput, SimError, Simulation};
 use recede_cli::report::{self, ReportContext};
 
 use super::error::CliError;
 use super::output::{self, NoiseOrigin, SummaryFile, Timing};
 use super::run_folder::{Destination, Staged};
-use super::source::{self, LoadedScenario, Origin};
+use super::source::{self, LoadedScenario};
 use super::table::{self, TableContext};
 
 /// The seed used when `--seed` is not given.
@@ -93,28 +93,73 @@ Examples:
   recede scenario show seed > mine.toml && recede run --scenario mine.toml --out runs/mine
   recede run --noise runs/seed-seed0/noise.csv --out runs/replay";
 
-/// Runs `recede run`.
-pub fn execute(args: &RunArgs) -> Result<(), CliError> {
-    // Every input is checked before anything runs or is written.
-    let loaded = source::load(&args.scenario)?;
+/// One run with every input checked: the scenario's loop and its noise, ready to run.
+pub struct Prepared {
+    /// The closed loop.
+    pub simulation: Box<dyn Simulation>,
+    /// The noise it will be driven by.
+    pub noise: NoiseSource,
+    /// Where the noise comes from (a seed or a replayed file).
+    pub origin: NoiseOrigin,
+}
+
+/// Checks what one run of `loaded` needs (its size, its noise file) and builds its loop;
+/// nothing runs yet. `noise_file` replays a noise file instead of drawing from `seed`.
+pub fn prepare(
+    loaded: &LoadedScenario,
+    seed: Option<u64>,
+    noise_file: Option<&Path>,
+    plots: bool,
+) -> Result<Prepared, CliError> {
     let scenario = &loaded.scenario;
-    super::preflight::check_resources(scenario, 1, 1, !args.no_plots)?;
+    super::preflight::check_resources(scenario, 1, 1, plots)?;
     let simulation = scenarios::build(scenario, &LoopSettings::default()).map_err(build_error)?;
     let channels = simulation.noise_channels();
-    let (mut noise_source, origin) = match &args.noise {
+    let (noise, origin) = match noise_file {
         Some(path) => {
             let replay = source::replay_noise(path, scenario, &channels)?;
             let file = path.display().to_string();
             (replay, NoiseOrigin::Replay { file })
         }
         None => {
-            let seed = args.seed.unwrap_or(DEFAULT_SEED);
+            let seed = seed.unwrap_or(DEFAULT_SEED);
             let gaussian = scenario
                 .noise_source(seed)
                 .map_err(|e| CliError::bad_input(format!("noise: {e}")))?;
             (gaussian, NoiseOrigin::Gaussian { seed })
         }
     };
+    Ok(Prepared {
+        simulation,
+        noise,
+        origin,
+    })
+}
+
+impl Prepared {
+    /// Runs the loop; returns the record and the loop's wall-clock time in seconds.
+    pub fn run(self) -> Result<(RunOutput, f64), CliError> {
+        let Prepared {
+            simulation,
+            mut noise,
+            origin,
+        } = self;
+        let started = Instant::now();
+        let result = simulation.run(&mut noise);
+        let loop_s = started.elapsed().as_secs_f64();
+        result
+            .map(|o| (o, loop_s))
+            .map_err(|e| sim_error(e, &origin))
+    }
+}
+
+/// Runs `recede run`.
+pub fn execute(args: &RunArgs) -> Result<(), CliError> {
+    // Every input is checked before anything runs or is written.
+    let loaded = source::load(&args.scenario)?;
+    let scenario = &loaded.scenario;
+    let prepared = prepare(&loaded, args.seed, args.noise.as_deref(), !args.no_plots)?;
+    let origin = prepared.origin.clone();
     let out = match &args.out {
         Some(dir) => dir.clone(),
         None => default_folder(&scenario.name, &origin),
@@ -123,19 +168,20 @@ pub fn execute(args: &RunArgs) -> Result<(), CliError> {
 
     let progress = Progress::new();
     progress.say(&format!("running {} ...", scenario.name));
-    let started = Instant::now();
-    let result = simulation.run(&mut noise_source);
-    let loop_s = started.elapsed().as_secs_f64();
-    let output = result.map_err(|e| {
-        progress.clear();
-        sim_error(e, &origin)
-    })?;
+    let (output, loop_s) = prepared.run().inspect_err(|_| progress.clear())?;
 
     if !args.no_plots {
         progress.say("drawing figures and animation ...");
     }
     let timing = (!args.no_timing).then_some(Timing { loop_s });
-    let written = write_folder(&destination, &loaded, &origin, &output, timing, args);
+    let written = write_folder(
+        &destination,
+        &loaded,
+        &origin,
+        &output,
+        timing,
+        !args.no_plots,
+    );
     progress.clear();
     let folder = written?;
 
@@ -211,13 +257,16 @@ fn sim_error(e: SimError, origin: &NoiseOrigin) -> CliError {
     }
 }
 
-fn write_folder(
+/// Writes the run folder of `output` at `destination`: the CSV files, the scenario, the
+/// summary and (with `plots`) the figures, the animation and the page; staged and renamed
+/// at the end, so a failure leaves nothing behind. Returns the folder.
+pub fn write_folder(
     destination: &Destination,
     loaded: &LoadedScenario,
     origin: &NoiseOrigin,
     output: &RunOutput,
     timing: Option<Timing>,
-    args: &RunArgs,
+    plots: bool,
 ) -> Result<PathBuf, CliError> {
     let scenario = &loaded.scenario;
     let staged = destination.stage()?;
@@ -230,7 +279,7 @@ fn write_folder(
         noise::to_csv_string(&output.noise_channels, &output.noise),
     )?;
     staged.write("scenario.toml", &loaded.text)?;
-    if !args.no_plots {
+    if plots {
         let ctx = report_context(loaded, origin, output);
         write_figures(&staged, &ctx, &output.steps, &output.summary)?;
     }
@@ -282,10 +331,7 @@ fn report_context(
         NoiseOrigin::Gaussian { seed } => format!("Gaussian, seed {seed}"),
         NoiseOrigin::Replay { file } => format!("replayed from {file}"),
     };
-    let source = match &loaded.origin {
-        Origin::Builtin(name) => format!("built-in {name}"),
-        Origin::File(p) => p.display().to_string(),
-    };
+    let source = loaded.origin.to_string();
     let info = s.model_info();
     let sensors =
         report::from_scenario::sensor_view(&s.sensor_list(), info.states.len(), info.pose);

@@ -21,6 +21,8 @@ pub enum Origin {
     Builtin(&'static str),
     /// A TOML file.
     File(PathBuf),
+    /// TOML text handed over directly (the Python package's `Scenario.from_toml`).
+    Text,
 }
 
 impl fmt::Display for Origin {
@@ -28,6 +30,7 @@ impl fmt::Display for Origin {
         match self {
             Origin::Builtin(name) => write!(f, "built-in {name}"),
             Origin::File(path) => write!(f, "{}", path.display()),
+            Origin::Text => f.write_str("TOML text"),
         }
     }
 }
@@ -79,6 +82,23 @@ pub fn load(arg: &str) -> Result<LoadedScenario, CliError> {
         scenario,
         text,
         origin: Origin::File(path.to_path_buf()),
+    })
+}
+
+/// Loads a scenario from TOML `text` with the same checks as a file (size cap included).
+pub fn load_text(text: &str) -> Result<LoadedScenario, CliError> {
+    if text.len() as u64 > MAX_SCENARIO_BYTES {
+        return Err(CliError::bad_input(format!(
+            "the scenario text is larger than {} (the most recede reads for it)",
+            size(MAX_SCENARIO_BYTES)
+        )));
+    }
+    let scenario = Scenario::from_toml_str(text)?;
+    super::preflight::check_capacity(&scenario)?;
+    Ok(LoadedScenario {
+        scenario,
+        text: text.to_string(),
+        origin: Origin::Text,
     })
 }
 
