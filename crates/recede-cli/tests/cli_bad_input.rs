@@ -1,4 +1,4 @@
-//! Bad input (SPEC section 6): exit code 2, `error: <field>: <reason>` on stderr, no panic,
+//! Bad input: exit code 2, `error: <field>: <reason>` on stderr, no panic,
 //! and nothing written.
 
 mod cli_support;

@@ -1,5 +1,5 @@
 //! The Newton step of the barrier subproblem as a backward Riccati recursion and a forward
-//! rollout over the stages (SOLVER-NOTES: an equality-constrained LQ problem).
+//! rollout over the stages (the Newton step is an equality-constrained LQ problem).
 
 use nalgebra::{SMatrix, SVector};
 
