@@ -114,15 +114,21 @@ fn scenario_show_round_trips_through_run() {
             &["scenario", "check", file.to_str().unwrap()],
         ));
         assert!(check.contains("valid scenario"), "{check}");
-        // What `show` printed is what `run --scenario FILE` and `plan` accept unchanged.
+        // What `show` printed is what `run --scenario FILE` and `plan` accept unchanged,
+        // planning from the scenario's own start (one number per state of its model).
+        let start = recede::scenario::Scenario::builtin(name).unwrap().start;
+        let state = start
+            .iter()
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
         let plan = success(&recede(
             &cwd,
             &[
                 "plan",
                 "--scenario",
                 file.to_str().unwrap(),
-                "--state",
-                "0,0,0",
+                &format!("--state={state}"),
                 "--json",
             ],
         ));
