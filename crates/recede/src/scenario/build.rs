@@ -89,6 +89,26 @@ pub fn run(
     build(scenario, settings)?.run(noise)
 }
 
+/// Work to do on a scenario's model once its concrete type and dimensions are known: the
+/// way for code outside this file to be monomorphised per model without listing the models
+/// again (see [`visit_model`]).
+pub trait ModelVisitor {
+    /// What the work produces.
+    type Output;
+    /// Does the work on `model`, of `NX` states and `NU` controls.
+    fn visit<M, const NX: usize, const NU: usize>(self, model: M) -> Result<Self::Output, SimError>
+    where
+        M: Dynamics<NX, NU> + Clone + Send + 'static;
+}
+
+/// Calls `visitor` with the model of `scenario` (which must be valid).
+pub fn visit_model<V: ModelVisitor>(
+    scenario: &Scenario,
+    visitor: V,
+) -> Result<V::Output, SimError> {
+    with_model!(&scenario.model, model, NX, NU => visitor.visit::<_, NX, NU>(model))
+}
+
 /// The sensors of `scenario` ([`Scenario::sensor_list`]), reading the model's planar pose.
 ///
 /// The scenario must be valid: an equation sensor that does not compile is left out (see
