@@ -834,6 +834,7 @@ def build_cases(out_dir: Path, only: set | None, log):
     __import__("cases_mhe").build(emit, sys.modules[__name__], out_dir)  # MHE forms
     import cases_pendulum  # the acados cart pendulum (reference/cases_pendulum.py)
     emit(cases_pendulum.NAME, cases_pendulum.case)
+    __import__("cases_presets").build(out_dir / "presets", only, log, written, failed)  # loops
     return written, failed
 
 

@@ -1,0 +1,100 @@
+//! Closed-loop replay references (`reference/generate.py --closed-loop` for the seed,
+//! `reference/cases_presets.py` for the other presets): the loader and the comparison of a
+//! recede run with the IPOPT loop, shared by `closed_loop.rs` and `presets_reference.rs`.
+
+use recede::estimator::Outcome;
+use recede::sim::{LoopSettings, RunRecord};
+use recede::solver::{SolveStatus, SolverSettings};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A recorded closed loop: ground truth and estimate at every step (`steps + 1` rows) and
+/// the commanded controls (`steps` rows), with the noise file it was driven by.
+#[derive(Debug, Deserialize)]
+pub struct LoopReference {
+    /// Initial ground truth and estimate.
+    pub start: Vec<f64>,
+    /// Steps taken.
+    pub steps: usize,
+    /// Ground truth, index 0..=steps.
+    pub x_true: Vec<Vec<f64>>,
+    /// Estimate, index 0..=steps.
+    pub x_est: Vec<Vec<f64>>,
+    /// Commanded controls, index 0..steps.
+    pub u_cmd: Vec<Vec<f64>>,
+    /// The noise CSV file, next to the JSON file.
+    pub noise_file: String,
+}
+
+/// The folder of the reference fixtures.
+pub fn data_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/reference")
+}
+
+/// Reads a JSON fixture of any shape.
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> T {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// IPOPT solved at 1e-12 and the loop amplifies solver error about 100-fold (the estimate
+/// feeds the next plan), so the comparisons run both of recede's solvers at 1e-10.
+pub fn tight_settings() -> LoopSettings {
+    let tight = SolverSettings {
+        tolerance: 1e-10,
+        ..SolverSettings::default()
+    };
+    LoopSettings {
+        mpc: tight.clone(),
+        estimator: tight,
+    }
+}
+
+/// Asserts that `run` follows `reference` step by step to `tol` (truth, estimate and
+/// commanded control, angles included unwrapped: both sides integrate the same way) and
+/// that every MPC and estimator solve converged. Returns the worst deviation.
+pub fn assert_replay(name: &str, reference: &LoopReference, run: &RunRecord, tol: f64) -> f64 {
+    assert_eq!(run.steps.len(), reference.steps, "{name}: number of steps");
+    let mut worst = 0.0_f64;
+    let mut near = |what: &str, i: usize, ours: &[f64], theirs: &[f64]| {
+        assert_eq!(
+            ours.len(),
+            theirs.len(),
+            "{name}: {what} at step {i}: dimension"
+        );
+        for (j, (a, b)) in ours.iter().zip(theirs).enumerate() {
+            let d = (a - b).abs();
+            worst = worst.max(d);
+            assert!(
+                d < tol,
+                "{name}: step {i} {what}[{j}]: {ours:?} vs IPOPT {theirs:?} (diff {d:e})"
+            );
+        }
+    };
+    for (i, s) in run.steps.iter().enumerate() {
+        near("truth", i, &s.truth, &reference.x_true[i]);
+        near("estimate", i, &s.estimate, &reference.x_est[i]);
+        near("control", i, &s.control_commanded, &reference.u_cmd[i]);
+        assert_eq!(
+            s.mpc.status,
+            Outcome::Solved(SolveStatus::Converged),
+            "{name}: MPC at step {i}"
+        );
+        if let Some(e) = &s.estimator {
+            assert_eq!(
+                e.status,
+                Outcome::Solved(SolveStatus::Converged),
+                "{name}: estimator before step {i}"
+            );
+        }
+    }
+    let n = reference.steps;
+    near("final truth", n, &run.final_truth, &reference.x_true[n]);
+    near(
+        "final estimate",
+        n,
+        &run.final_estimate,
+        &reference.x_est[n],
+    );
+    worst
+}
