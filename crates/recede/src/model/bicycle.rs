@@ -21,6 +21,22 @@ impl Bicycle {
     }
 }
 
+impl super::FromParameters for Bicycle {
+    /// `[wheelbase]`.
+    fn from_parameters(values: &[f64]) -> Self {
+        Self::new(values[0])
+    }
+
+    fn check_parameters(values: &[f64]) -> Result<(), (usize, String)> {
+        let w = values[0];
+        if w.is_finite() && w > 0.0 {
+            Ok(())
+        } else {
+            Err((0, format!("must be positive, got {w}")))
+        }
+    }
+}
+
 impl Default for Bicycle {
     /// A small robot car: wheelbase 0.3 m.
     fn default() -> Self {

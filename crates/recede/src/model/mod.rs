@@ -21,21 +21,74 @@
 //! ```
 
 mod angle;
-mod bicycle;
 mod discrete;
 pub mod equations;
 mod sensors;
 mod step;
-mod unicycle;
-mod unicycle_dynamic;
 
 pub use angle::wrap_angle;
-pub use bicycle::Bicycle;
 pub use discrete::{Discretized, Integrator, StepDerivatives};
 pub use sensors::{Heading, PositionFix, RangeBearing, Sensor, SensorSuite};
 pub use step::{step_jacobians, StepModel};
-pub use unicycle::Unicycle;
-pub use unicycle_dynamic::UnicycleDynamic;
+
+/// The built-in models that scenario files name, one entry each:
+///
+/// ```text
+/// /// doc of the scenario's ModelConfig variant
+/// file::Type = "toml kind" [NX, NU] { numeric parameters, each with its doc },
+/// ```
+///
+/// The entry declares the module `file` (this folder's `file.rs`) and re-exports `Type`; the
+/// scenario derives from it the `ModelConfig` variant `Type { parameters }` (TOML
+/// `[model] kind = "toml kind"` with one `f64` field per parameter), its names, the checks
+/// of its parameters and its monomorphised loop. A type without parameters implements
+/// `Default`; one with parameters implements [`FromParameters`] (the values in entry order).
+///
+/// Expands to `$callback! { ($args) <the entries> }`: the way other modules iterate the list.
+macro_rules! builtin_models {
+    ($callback:ident!($($args:tt)*)) => {
+        $callback! { ($($args)*)
+            /// The seed's unicycle: states `[px, py, theta]`, controls `[v, omega]`.
+            unicycle::Unicycle = "unicycle" [3, 2] {},
+            /// A kinematic car: states `[px, py, theta, delta]`, controls `[v, delta_rate]`.
+            bicycle::Bicycle = "bicycle" [4, 2] {
+                /// Distance between the axles, m (`> 0`).
+                wheelbase
+            },
+            /// A differential drive at acceleration level: states `[px, py, theta, v, omega]`,
+            /// controls `[a, alpha]`.
+            unicycle_dynamic::UnicycleDynamic = "unicycle_dynamic" [5, 2] {},
+        }
+    };
+}
+pub(crate) use builtin_models;
+
+/// Declares each built-in model's module and re-exports its type.
+macro_rules! declare_models {
+    (() $($(#[$doc:meta])* $file:ident::$ty:ident = $kind:literal [$nx:literal, $nu:literal]
+        { $($(#[$pdoc:meta])* $p:ident),* }),* $(,)?) => {
+        $(
+            mod $file;
+            pub use $file::$ty;
+        )*
+    };
+}
+builtin_models!(declare_models!());
+
+/// A built-in model with numeric parameters (an entry of the crate's `builtin_models!` list
+/// in this file): built from the values
+/// of its `[model]` table, in the order its entry lists them.
+pub trait FromParameters: Sized {
+    /// The model for `values` (already checked by [`FromParameters::check_parameters`]
+    /// when they come from a validated scenario).
+    fn from_parameters(values: &[f64]) -> Self;
+
+    /// Checks `values`: `Err((index, reason))` names the first bad one. Accepts anything
+    /// unless overridden.
+    fn check_parameters(_values: &[f64]) -> Result<(), (usize, String)> {
+        Ok(())
+    }
+}
 
 use nalgebra::{SMatrix, SVector};
 use num_dual::DualNum;

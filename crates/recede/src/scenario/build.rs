@@ -1,9 +1,11 @@
 //! Building: a validated [`Scenario`] becomes a model, its sensors, the plant, the MPC and
 //! the estimator, assembled into a [`ClosedLoop`] and handed out as a [`Simulation`].
 //!
-//! The model kind is dispatched on once, here, to a loop monomorphised for its dimensions;
-//! adding a model is its file plus one line in [`build`] and [`build_planner`].
+//! The model kind is dispatched on once, here, to a loop monomorphised for its dimensions:
+//! the built-in models come from their list in `model/mod.rs` (one entry per model), so
+//! adding a model is its file plus that entry.
 
+use super::components::new_model;
 use super::equations::with_dims;
 use super::{EstimatorKind, ModelConfig, Scenario, SensorConfig, Startup};
 use crate::ekf::Ekf;
@@ -11,8 +13,7 @@ use crate::estimator::{EkfEstimator, Estimator, MheEstimator};
 use crate::mhe::Mhe;
 use crate::model::equations::EquationDynamics;
 use crate::model::{
-    Bicycle, Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite,
-    Unicycle, UnicycleDynamic,
+    builtin_models, Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite,
 };
 use crate::mpc::{Mpc, RecedingProblem, TrackingMpc};
 use crate::noise::NoiseSource;
@@ -21,18 +22,23 @@ use crate::sim::{ClosedLoop, LoopConfig, LoopSettings, RunRecord, SimError, Simu
 use crate::solver::{SettingsError, SolveInfo, SolverSettings};
 
 /// Calls `$body` with `$model` bound to the scenario's model, `$nx` and `$nu` to its
-/// dimensions: the one place that lists the models (one line each). An equation model is
-/// dispatched on its dimensions over the table of [`with_dims`].
+/// dimensions: one arm per entry of `builtin_models!`. An equation model is dispatched on
+/// its dimensions over the table of [`with_dims`].
 macro_rules! with_model {
     ($config:expr, $model:ident, $nx:ident, $nu:ident => $body:expr) => {
+        builtin_models!(match_model!($config, $model, $nx, $nu, $body))
+    };
+}
+
+/// The match of [`with_model`] over the entries of `builtin_models!`.
+macro_rules! match_model {
+    (($config:expr, $model:ident, $nx:ident, $nu:ident, $body:expr)
+        $($(#[$doc:meta])* $file:ident::$ty:ident = $kind:literal [$n:literal, $m:literal]
+        { $($(#[$pdoc:meta])* $p:ident),* }),* $(,)?) => {
         match $config {
-            ModelConfig::Unicycle => built!(Unicycle, 3, 2, $model, $nx, $nu => $body),
-            ModelConfig::Bicycle { wheelbase } => {
-                built!(Bicycle::new(*wheelbase), 4, 2, $model, $nx, $nu => $body)
-            }
-            ModelConfig::UnicycleDynamic => {
-                built!(UnicycleDynamic, 5, 2, $model, $nx, $nu => $body)
-            }
+            $(ModelConfig::$ty { $($p),* } => {
+                built!(new_model!($ty [$($p),*]), $n, $m, $model, $nx, $nu => $body)
+            })*
             ModelConfig::Equations(e) => match e.compile() {
                 Ok(m) => with_dims!(m.num_states(), m.num_controls(), $nx, $nu,
                     Err(model_error(format!(

@@ -4,26 +4,100 @@
 //! origin whose noise is `noise.sensor_std`.
 
 use super::equations::{EquationModelConfig, EquationSensorConfig};
-use crate::model::{Bicycle, Dynamics, PlanarPose, Unicycle, UnicycleDynamic};
+use super::ScenarioError;
+use crate::model::{builtin_models, Dynamics, PlanarPose};
 use serde::{Deserialize, Serialize};
 
-/// The `[model]` table: the robot's dynamics and their parameters.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ModelConfig {
-    /// The seed's unicycle: states `[px, py, theta]`, controls `[v, omega]`.
-    #[default]
-    Unicycle,
-    /// A kinematic car: states `[px, py, theta, delta]`, controls `[v, delta_rate]`.
-    Bicycle {
-        /// Distance between the axles, m (`> 0`).
-        wheelbase: f64,
-    },
-    /// A differential drive at acceleration level: states `[px, py, theta, v, omega]`,
-    /// controls `[a, alpha]`.
-    UnicycleDynamic,
-    /// A model written as equations (see [`EquationModelConfig`]).
-    Equations(Box<EquationModelConfig>),
+/// Folds the entries of `builtin_models!` (in `model/mod.rs`) into the variants of
+/// [`ModelConfig`]: a unit variant for a model without parameters, a struct variant with one
+/// `f64` per parameter otherwise; then defines the enum with the equation model last.
+macro_rules! model_config {
+    (() $($entries:tt)*) => {
+        model_config!(@fold [] $($entries)*);
+    };
+    (@fold [$($done:tt)*] $(#[$doc:meta])* $file:ident::$ty:ident = $kind:literal
+        [$nx:literal, $nu:literal] {} $(, $($rest:tt)*)?) => {
+        model_config!(@fold [$($done)* $(#[$doc])* #[serde(rename = $kind)] $ty,] $($($rest)*)?);
+    };
+    (@fold [$($done:tt)*] $(#[$doc:meta])* $file:ident::$ty:ident = $kind:literal
+        [$nx:literal, $nu:literal] { $($(#[$pdoc:meta])* $p:ident),+ } $(, $($rest:tt)*)?) => {
+        model_config!(@fold [$($done)* $(#[$doc])* #[serde(rename = $kind)]
+            $ty { $($(#[$pdoc])* $p: f64),+ },] $($($rest)*)?);
+    };
+    (@fold [$($done:tt)*]) => {
+        /// The `[model]` table: the robot's dynamics and their parameters (the built-in
+        /// models are listed once, in `model/mod.rs`).
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+        pub enum ModelConfig {
+            $($done)*
+            /// A model written as equations (see [`EquationModelConfig`]).
+            Equations(Box<EquationModelConfig>),
+        }
+    };
+}
+builtin_models!(model_config!());
+
+/// The built-in model `$ty` from the values of its parameters `$p` (bound by a
+/// `ModelConfig::$ty { .. }` pattern): `Default` without parameters.
+macro_rules! new_model {
+    ($ty:ident []) => {
+        <crate::model::$ty as Default>::default()
+    };
+    ($ty:ident [$($p:ident),+]) => {
+        <crate::model::$ty as crate::model::FromParameters>::from_parameters(&[$(*$p),+])
+    };
+}
+pub(super) use new_model;
+
+/// The checks of a built-in model's parameters: `Err((index, reason))`.
+macro_rules! check_params {
+    ($ty:ident []) => {
+        Ok::<(), (usize, String)>(())
+    };
+    ($ty:ident [$($p:ident),+]) => {
+        <crate::model::$ty as crate::model::FromParameters>::check_parameters(&[$(*$p),+])
+    };
+}
+
+/// `ModelConfig::info` and `ModelConfig::check_builtin` over the entries.
+macro_rules! model_config_impl {
+    (() $($(#[$doc:meta])* $file:ident::$ty:ident = $kind:literal [$nx:literal, $nu:literal]
+        { $($(#[$pdoc:meta])* $p:ident),* }),* $(,)?) => {
+        impl ModelConfig {
+            /// The model's names and pose.
+            pub fn info(&self) -> ModelInfo {
+                match self {
+                    $(ModelConfig::$ty { $($p),* } => {
+                        info_of::<_, $nx, $nu>($kind, &new_model!($ty [$($p),*]))
+                    })*
+                    ModelConfig::Equations(e) => e.info(),
+                }
+            }
+
+            /// Checks a built-in model's parameters; the error names the field
+            /// (`model.wheelbase`). Equation models are checked by their own rules.
+            pub(super) fn check_builtin(&self) -> Result<(), ScenarioError> {
+                match self {
+                    $(ModelConfig::$ty { $($p),* } => check_params!($ty [$($p),*]).map_err(
+                        |(i, reason)| {
+                            let names: &[&str] = &[$(stringify!($p)),*];
+                            ScenarioError::invalid(format!("model.{}", names[i]), reason)
+                        },
+                    ),)*
+                    ModelConfig::Equations(_) => Ok(()),
+                }
+            }
+        }
+    };
+}
+builtin_models!(model_config_impl!());
+
+impl Default for ModelConfig {
+    /// The seed's unicycle.
+    fn default() -> Self {
+        ModelConfig::Unicycle
+    }
 }
 
 /// What validation and the figures need to know about a model: its names and pose.
@@ -58,16 +132,6 @@ impl ModelConfig {
     /// Whether this is the default (the unicycle), which is not written out.
     pub fn is_default(&self) -> bool {
         *self == ModelConfig::default()
-    }
-
-    /// The model's names and pose.
-    pub fn info(&self) -> ModelInfo {
-        match self {
-            ModelConfig::Unicycle => info_of("unicycle", &Unicycle),
-            ModelConfig::Bicycle { wheelbase } => info_of("bicycle", &Bicycle::new(*wheelbase)),
-            ModelConfig::UnicycleDynamic => info_of("unicycle_dynamic", &UnicycleDynamic),
-            ModelConfig::Equations(e) => e.info(),
-        }
     }
 }
 

@@ -248,21 +248,12 @@ macro_rules! with_dims {
 }
 pub(super) use with_dims;
 
-/// The `[model]` table's own rules: a positive wheelbase, equations that compile.
+/// The `[model]` table's own rules: a built-in model's parameter checks (the bicycle's
+/// positive wheelbase), equations that compile.
 pub(super) fn check_model(model: &super::ModelConfig) -> Result<(), ScenarioError> {
     match model {
-        super::ModelConfig::Bicycle { wheelbase } => {
-            if wheelbase.is_finite() && *wheelbase > 0.0 {
-                Ok(())
-            } else {
-                Err(ScenarioError::invalid(
-                    "model.wheelbase",
-                    format!("must be positive, got {wheelbase}"),
-                ))
-            }
-        }
         super::ModelConfig::Equations(e) => e.compile().map(|_| ()),
-        super::ModelConfig::Unicycle | super::ModelConfig::UnicycleDynamic => Ok(()),
+        builtin => builtin.check_builtin(),
     }
 }
 
