@@ -542,6 +542,32 @@ def build(out_dir, only, log, written, failed):
         written.append(case)
 
 
+def check_dir(out_dir, log) -> bool:
+    """Re-simulates each file's ground truth from its u_cmd and noise (numpy) and checks the
+    stop rule and the windows' solutions against their dynamics."""
+    ok = True
+    for name in NAMES:
+        path = out_dir / f"{name}.json"
+        if not path.exists():
+            continue
+        d = json.load(open(path))
+        p = Preset(name)
+        noise = read_noise(out_dir / d["noise_file"])
+        xt, uc, xe = np.array(d["x_true"]), np.array(d["u_cmd"]), d["x_est"]
+        replay = max((np.abs(xt[i + 1] - p.step(xt[i], uc[i] + noise[i, :p.nu], np)).max()
+                      for i in range(d["steps"])), default=0.0)
+        stop = (p.distance(xe[-1], p.goal) <= p.tol or d["steps"] == p.limit) and all(
+            p.distance(x, p.goal) > p.tol for x in xe[:-1])
+        dyn = max(np.abs(np.array(w["solution"]["states"][k + 1]) - p.step(
+            np.array(w["solution"]["states"][k]), np.array(w["solution"]["controls"][k]), np)).max()
+            for w in d["mhe_windows"] for k in range(len(w["controls"])))
+        good = replay == 0.0 and stop and dyn < 1e-12 and d["start"] == p.start
+        ok &= good
+        log(f"{'ok  ' if good else 'BAD '} presets/{name}.json: replay={replay:.2e}, "
+            f"stop_rule_ok={stop}, window_dynamics={dyn:.2e}")
+    return ok
+
+
 if __name__ == "__main__":
     import sys
     build(g.DEFAULT_OUT / "presets", set(sys.argv[1:]) or None,

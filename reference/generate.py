@@ -1170,6 +1170,7 @@ def check_dir(out_dir: Path, log) -> bool:
         log(f"{'ok  ' if good else 'BAD '} {path.name}: "
             + ", ".join(f"{k}={v:.2e}" if isinstance(v, float) else f"{k}={v}" for k, v in c.items()))
     import cases_models  # the model cases in models/
+    ok &= __import__("cases_presets").check_dir(out_dir / "presets", log)
     return cases_models.check_dir(out_dir / "models", log) and ok
 
 

@@ -27,3 +27,8 @@ pub mod ocp;
 pub mod scenario;
 pub mod sim;
 pub mod solver;
+
+/// The worked examples of `docs/extending.md`, compiled and run as doc-tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../docs/extending.md")]
+pub struct ExtendingGuide;
