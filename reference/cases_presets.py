@@ -74,6 +74,11 @@ OVERRIDES = {
     },
 }
 
+# Extra MHE windows written as single-problem cases: the step where recede's closed loop of
+# `dynamic` leaves IPOPT's (its estimate after this solve differs by 6e-4; IPOPT reaches the
+# same optimum from 8 perturbed guesses), so that the window is tested on its own.
+EXTRA_WINDOWS = {"dynamic": (39,)}
+
 # Window lengths (number of controls) and steps after which an MHE window is also written
 # as a single-problem case: the first solve, the first full window, and one further on.
 WINDOW_CASES = 3
@@ -413,7 +418,7 @@ def read_noise(path):
     return np.array([[float(v) for v in r[1:]] for r in rows])
 
 
-def run(p: Preset, noise, log):
+def run(p: Preset, noise, log, window_steps=()):
     """The closed loop (module docstring); returns the JSON object."""
     mpc, mhe = Mpc(p), Mhe(p)
     M = p.est["horizon"]
@@ -478,8 +483,9 @@ def run(p: Preset, noise, log):
             if not st["converged"]:
                 raise g.CaseFailed(f"{p.name}: MHE at step {i}: {st['status']}")
             rec["mhe"].append({k: st[k] for k in ("status", "iterations", "final_infeasibility")})
-            if len(windows) < WINDOW_CASES and (prev is None or (slid and len(windows) == 1)
-                                                or (len(windows) == 2 and i >= 3 * M)):
+            if i in window_steps or (len(windows) < WINDOW_CASES and (
+                    prev is None or (slid and len(windows) == 1)
+                    or (len(windows) == 2 and i >= 3 * M))):
                 windows.append({
                     "step": i, "measurements": [list(map(float, v)) for v in ys],
                     "masks": [[bool(m) for m in v] for v in masks],
@@ -533,7 +539,7 @@ def build(out_dir, only, log, written, failed):
         path = out_dir / f"{name}_noise.csv"
         write_noise(path, p, make_noise(p))
         try:
-            obj = run(p, read_noise(path), log)  # exactly what the Rust side reads
+            obj = run(p, read_noise(path), log, EXTRA_WINDOWS.get(name, ()))  # as Rust reads
         except g.CaseFailed as exc:
             failed.append(str(exc))
             log(f"FAILED {exc}")

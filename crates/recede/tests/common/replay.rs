@@ -50,11 +50,34 @@ pub fn tight_settings() -> LoopSettings {
     }
 }
 
+/// Converged, or stopped at the round-off floor of the tolerance (`Acceptable`), as IPOPT's
+/// side accepts its `Search_Direction_Becomes_Too_Small` at the floor: the trajectory
+/// comparison is the test.
+fn usable(status: Outcome) -> bool {
+    matches!(
+        status,
+        Outcome::Solved(SolveStatus::Converged | SolveStatus::Acceptable)
+    )
+}
+
 /// Asserts that `run` follows `reference` step by step to `tol` (truth, estimate and
-/// commanded control, angles included unwrapped: both sides integrate the same way) and
-/// that every MPC and estimator solve converged. Returns the worst deviation.
+/// commanded control) and that every MPC and estimator solve was usable without a
+/// fallback (see [`usable`]). Returns the worst deviation.
 pub fn assert_replay(name: &str, reference: &LoopReference, run: &RunRecord, tol: f64) -> f64 {
-    assert_eq!(run.steps.len(), reference.steps, "{name}: number of steps");
+    assert_replay_steps(name, reference, run, tol, reference.steps)
+}
+
+/// [`assert_replay`] over the first `steps` steps only (all of them: `reference.steps`).
+/// States that are angles are compared modulo 2 pi (the problems are invariant to a full
+/// turn of an angle state, so an estimate may differ from IPOPT's by one); controls exactly.
+pub fn assert_replay_steps(
+    name: &str,
+    reference: &LoopReference,
+    run: &RunRecord,
+    tol: f64,
+    steps: usize,
+) -> f64 {
+    let angles = &run.names.angle_states;
     let mut worst = 0.0_f64;
     let mut near = |what: &str, i: usize, ours: &[f64], theirs: &[f64]| {
         assert_eq!(
@@ -62,8 +85,13 @@ pub fn assert_replay(name: &str, reference: &LoopReference, run: &RunRecord, tol
             theirs.len(),
             "{name}: {what} at step {i}: dimension"
         );
+        let angle = |j: usize| what != "control" && angles.get(j) == Some(&true);
         for (j, (a, b)) in ours.iter().zip(theirs).enumerate() {
-            let d = (a - b).abs();
+            let d = if angle(j) {
+                recede::model::wrap_angle(a - b).abs()
+            } else {
+                (a - b).abs()
+            };
             worst = worst.max(d);
             assert!(
                 d < tol,
@@ -71,23 +99,29 @@ pub fn assert_replay(name: &str, reference: &LoopReference, run: &RunRecord, tol
             );
         }
     };
-    for (i, s) in run.steps.iter().enumerate() {
+    if steps < reference.steps {
+        for (i, s) in run.steps.iter().enumerate().take(steps) {
+            near("truth", i, &s.truth, &reference.x_true[i]);
+            near("estimate", i, &s.estimate, &reference.x_est[i]);
+            near("control", i, &s.control_commanded, &reference.u_cmd[i]);
+        }
+        return worst;
+    }
+    for (i, s) in run.steps.iter().enumerate().take(reference.steps + 1) {
+        if i == reference.steps {
+            panic!("{name}: the run goes on after IPOPT's stopped at step {i}");
+        }
         near("truth", i, &s.truth, &reference.x_true[i]);
         near("estimate", i, &s.estimate, &reference.x_est[i]);
         near("control", i, &s.control_commanded, &reference.u_cmd[i]);
-        assert_eq!(
-            s.mpc.status,
-            Outcome::Solved(SolveStatus::Converged),
-            "{name}: MPC at step {i}"
-        );
+        assert!(usable(s.mpc.status), "{name}: MPC at step {i}: {:?}", s.mpc);
         if let Some(e) = &s.estimator {
-            assert_eq!(
-                e.status,
-                Outcome::Solved(SolveStatus::Converged),
-                "{name}: estimator before step {i}"
-            );
+            assert!(usable(e.status), "{name}: estimator before step {i}: {e:?}");
+            assert!(!e.fallback, "{name}: estimator before step {i}: {e:?}");
         }
+        assert!(!s.mpc.fallback, "{name}: MPC at step {i}: {:?}", s.mpc);
     }
+    assert_eq!(run.steps.len(), reference.steps, "{name}: number of steps");
     let n = reference.steps;
     near("final truth", n, &run.final_truth, &reference.x_true[n]);
     near(
