@@ -1,6 +1,6 @@
 //! Seeded Gaussian noise, one ChaCha8 stream per channel.
 
-use super::{NoiseError, StepNoise};
+use super::{NoiseError, Outliers, StepNoise};
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -25,6 +25,7 @@ pub struct GaussianNoise {
     seed: u64,
     streams: Vec<ChaCha8Rng>,
     normals: Vec<Normal<f64>>,
+    outliers: Option<Outliers>,
 }
 
 impl GaussianNoise {
@@ -59,7 +60,30 @@ impl GaussianNoise {
             seed,
             streams,
             normals,
+            outliers: None,
         })
+    }
+
+    /// The same noise with sensor outliers added (see [`Outliers`]): `probability` and
+    /// `std` have one entry per sensor channel. The ordinary draws are unchanged.
+    pub fn with_outliers(mut self, probability: &[f64], std: &[f64]) -> Result<Self, NoiseError> {
+        if probability.len() != self.sensor_std.len() {
+            return Err(NoiseError::Outliers {
+                name: "outlier_probability".into(),
+                reason: format!(
+                    "has {} entries, the sensor has {} channels",
+                    probability.len(),
+                    self.sensor_std.len()
+                ),
+            });
+        }
+        self.outliers = Some(Outliers::new(probability, std, self.seed)?);
+        Ok(self)
+    }
+
+    /// The sensor outliers, if any.
+    pub fn outliers(&self) -> Option<&Outliers> {
+        self.outliers.as_ref()
     }
 
     /// The actuator standard deviations.
@@ -94,7 +118,10 @@ impl GaussianNoise {
                 normal.sample(rng)
             });
         let actuator = draws.by_ref().take(na).collect();
-        let sensor = draws.collect();
+        let mut sensor: Vec<f64> = draws.collect();
+        if let Some(outliers) = &mut self.outliers {
+            outliers.add_to(step, &mut sensor);
+        }
         Ok(StepNoise { actuator, sensor })
     }
 }

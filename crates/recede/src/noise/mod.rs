@@ -9,7 +9,9 @@
 //! - [`NoiseSource::Gaussian`]: zero-mean Gaussian noise from independent ChaCha8 streams
 //!   (one per channel) derived from one `u64` seed. The draw of step `k` is a pure function
 //!   of `(seed, channel, k)`: a run is reproducible bit for bit whatever order the steps are
-//!   sampled in, and the channels never share random numbers; or
+//!   sampled in, and the channels never share random numbers. Sensor channels may add
+//!   outliers ([`Outliers`]: a probability and a std per channel) drawn from streams of
+//!   their own, so that every other draw stays as it is; or
 //! - [`NoiseSource::Replay`]: a recorded sequence, typically read from a CSV file with the
 //!   header `step,<channels>` ([`NoiseChannels::header`]) by [`read_csv`] and written by
 //!   [`write_csv`] / [`write_csv_file`] so that it reads back bit-exactly.
@@ -33,10 +35,14 @@
 mod codec;
 mod gaussian;
 #[cfg(test)]
+mod outlier_tests;
+mod outliers;
+#[cfg(test)]
 mod tests;
 
 pub use codec::{parse_csv, read_csv, to_csv_string, write_csv, write_csv_file};
 pub use gaussian::GaussianNoise;
+pub use outliers::{Outliers, OUTLIER_STREAM_BASE};
 
 use std::path::{Path, PathBuf};
 
@@ -110,6 +116,14 @@ pub enum NoiseError {
         name: String,
         /// The rejected value.
         value: f64,
+    },
+    /// The outlier settings are malformed.
+    #[error("{name}: {reason}")]
+    Outliers {
+        /// The setting (`outlier_probability`, `outlier_std`, with an index).
+        name: String,
+        /// What is wrong.
+        reason: String,
     },
     /// A file could not be read or written.
     #[error("{}: {source}", .path.display())]

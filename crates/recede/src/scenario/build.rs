@@ -227,10 +227,13 @@ where
     .map_err(|err| SimError::Estimator(err.to_string()))?;
     ocp.state_bounds = bounds(&e.state_lower, &e.state_upper);
     ocp.control_bounds = bounds(&e.control_lower, &e.control_upper);
-    let mut mhe = Mhe::new(ocp, e.horizon, start, settings)?;
-    if e.startup == Startup::Growing {
-        mhe.set_prior(start, arr(&s.prior_weight()));
+    let to_sim = |err: crate::ocp::ProblemDataError| SimError::Estimator(err.to_string());
+    if !e.huber.is_empty() {
+        ocp.set_losses(&s.measurement_losses()).map_err(to_sim)?;
     }
+    let mut mhe = Mhe::new(ocp, e.horizon, start, settings)?;
+    let arrival = super::arrival_cost(s.arrival_kind(), start, arr(&s.prior_weight()));
+    mhe.set_arrival_cost(arrival).map_err(to_sim)?;
     Ok(MheEstimator::new(mhe, e.horizon))
 }
 

@@ -22,6 +22,7 @@
 //! The presets ([`builtin_names`]) are TOML files compiled into the library;
 //! [`builtin_toml`] returns the commented text, the template to copy and edit.
 
+mod arrival;
 pub mod build;
 mod components;
 mod equations;
@@ -29,6 +30,7 @@ mod error;
 mod presets;
 mod validate;
 
+pub use arrival::{arrival_cost, ArrivalKind};
 pub use build::{build, build_planner, run, Plan, Planner};
 pub use components::{ModelConfig, ModelInfo, SensorConfig};
 pub use equations::{
@@ -40,7 +42,7 @@ pub use presets::{builtin_names, builtin_toml, DEFAULT_SCENARIO};
 pub use validate::{MAX_HORIZON, MAX_STEPS};
 
 use crate::model::Integrator;
-use crate::noise::{NoiseError, NoiseSource};
+use crate::noise::{GaussianNoise, NoiseError, NoiseSource};
 use crate::ocp::CircleObstacle;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -219,6 +221,18 @@ pub struct EstimatorConfig {
     /// Standard deviation of the initial-state prior, for the growing start-up, the
     /// arrival cost and the EKF (each `> 0`).
     pub prior_std: Vec<f64>,
+    /// The MHE's arrival cost on the window's first state: `none`, `fixed` (the seed's
+    /// diagonal weight from `prior_std`), `filtering` or `kalman` (a covariance propagated
+    /// at every slide). Default: `fixed` with the growing start-up, `none` with the seed's
+    /// (see [`Scenario::arrival_kind`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arrival: Option<ArrivalKind>,
+    /// The MHE's pseudo-Huber thresholds, one per measurement output (in the order of the
+    /// sensor noise channels), in units of that channel's std (each `> 0`; `inf` keeps the
+    /// channel quadratic). Default empty: every channel quadratic (see
+    /// [`Scenario::measurement_losses`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub huber: Vec<f64>,
     /// State lower bounds.
     pub state_lower: Vec<f64>,
     /// State upper bounds.
@@ -240,6 +254,16 @@ pub struct NoiseConfig {
     /// `[[sensors]]` (each listed sensor has its own `std` instead).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensor_std: Option<Vec<f64>>,
+    /// Per measurement output (in the order of the sensor noise channels), the probability
+    /// in `[0, 1]` that a step's measurement is an outlier (default empty: none). An
+    /// outlier adds a zero-mean Gaussian of std `outlier_std` to that channel's noise,
+    /// drawn from streams of its own (see [`crate::noise::Outliers`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outlier_probability: Vec<f64>,
+    /// Per measurement output, the std of an outlier (each `>= 0`); given exactly when
+    /// `outlier_probability` is.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outlier_std: Vec<f64>,
 }
 
 /// One `[[obstacles]]` entry: a round obstacle in the plane.
@@ -490,9 +514,14 @@ impl Scenario {
             .collect()
     }
 
-    /// Seeded Gaussian noise with this scenario's standard deviations.
+    /// Seeded Gaussian noise with this scenario's standard deviations, and its sensor
+    /// outliers (`noise.outlier_probability`, `noise.outlier_std`) if any.
     pub fn noise_source(&self, seed: u64) -> Result<NoiseSource, NoiseError> {
-        NoiseSource::gaussian(&self.noise.actuator_std, &self.sensor_std(), seed)
+        let mut g = GaussianNoise::new(&self.noise.actuator_std, &self.sensor_std(), seed)?;
+        if !self.noise.outlier_probability.is_empty() {
+            g = g.with_outliers(&self.noise.outlier_probability, &self.noise.outlier_std)?;
+        }
+        Ok(NoiseSource::Gaussian(g))
     }
 }
 

@@ -6,7 +6,7 @@ use super::ScenarioError;
 pub const DEFAULT_SCENARIO: &str = "seed";
 
 /// Name and TOML text of each built-in scenario, in the order [`builtin_names`] lists them.
-const PRESETS: [(&str, &str); 8] = [
+const PRESETS: [(&str, &str); 9] = [
     ("seed", include_str!("presets/seed.toml")),
     ("workshop", include_str!("presets/workshop.toml")),
     ("tracking", include_str!("presets/tracking.toml")),
@@ -15,12 +15,13 @@ const PRESETS: [(&str, &str); 8] = [
     ("landmarks", include_str!("presets/landmarks.toml")),
     ("dynamic", include_str!("presets/dynamic.toml")),
     ("pendulum", include_str!("presets/pendulum.toml")),
+    ("outliers", include_str!("presets/outliers.toml")),
 ];
 
-const NAMES: [&str; 8] = {
-    let mut names = [""; 8];
+const NAMES: [&str; 9] = {
+    let mut names = [""; 9];
     let mut i = 0;
-    while i < 8 {
+    while i < 9 {
         names[i] = PRESETS[i].0;
         i += 1;
     }
@@ -28,7 +29,7 @@ const NAMES: [&str; 8] = {
 };
 
 /// The names of the built-in scenarios: `seed` (the default), `workshop`, `tracking`,
-/// `obstacle`, `car`, `landmarks`, `dynamic`, `pendulum`.
+/// `obstacle`, `car`, `landmarks`, `dynamic`, `pendulum`, `outliers`.
 pub fn builtin_names() -> &'static [&'static str] {
     &NAMES
 }

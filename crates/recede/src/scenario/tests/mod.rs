@@ -49,7 +49,8 @@ fn presets_parse_validate_and_carry_their_names() {
             "car",
             "landmarks",
             "dynamic",
-            "pendulum"
+            "pendulum",
+            "outliers"
         ]
     );
     assert_eq!(DEFAULT_SCENARIO, "seed");
@@ -202,7 +203,7 @@ fn unknown_preset_lists_the_known_ones() {
     assert!(matches!(err, ScenarioError::UnknownPreset { .. }));
     assert_eq!(
         err.to_string(),
-        "unknown scenario \"seeed\"; the built-in scenarios are: seed, workshop, tracking, obstacle, car, landmarks, dynamic, pendulum"
+        "unknown scenario \"seeed\"; the built-in scenarios are: seed, workshop, tracking, obstacle, car, landmarks, dynamic, pendulum, outliers"
     );
     assert!(builtin_toml("").is_err());
 }
@@ -428,4 +429,5 @@ fn within(lower: &[f64], upper: &[f64], x: &[f64]) -> bool {
 }
 
 mod components;
+mod robust;
 mod rules;
