@@ -51,13 +51,13 @@ fn bad_robust_fields_are_refused_by_every_command() {
     let preset = recede::scenario::builtin_toml("outliers").unwrap();
     for (from, to, expected) in [
         (
-            "huber = [3.0, 3.0]",
+            "huber = [3.0, 3.0, 3.0, 3.0, 3.0, 3.0]",
             "huber = [3.0]",
             "estimator.huber: has 1 entries",
         ),
         (
-            "huber = [3.0, 3.0]",
-            "huber = [3.0, -2.0]",
+            "huber = [3.0, 3.0, 3.0, 3.0, 3.0, 3.0]",
+            "huber = [3.0, -2.0, 3, 3, 3, 3]",
             "estimator.huber[1]: must be positive",
         ),
         (
@@ -66,8 +66,8 @@ fn bad_robust_fields_are_refused_by_every_command() {
             "estimator.arrival",
         ),
         (
-            "outlier_probability = [0.05, 0.05]",
-            "outlier_probability = [0.05, 2.0]",
+            "outlier_probability = [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]",
+            "outlier_probability = [0.05, 2.0, 0, 0, 0, 0]",
             "noise.outlier_probability[1]: must be in [0, 1], got 2",
         ),
     ] {

@@ -417,7 +417,10 @@ impl Scenario {
     /// estimator state bounds (the heading wrapped to (-pi, pi] for the estimator), and the
     /// goal control within the MPC control bounds; a line reference has a `from` inside the
     /// MPC bounds and distinct from the goal, and a `speed` the MPC can command; neither the
-    /// start nor the goal overlaps an obstacle.
+    /// start nor the goal overlaps an obstacle; `estimator.huber`, `noise.outlier_probability`
+    /// and `noise.outlier_std` have one entry per measurement output, the Huber thresholds
+    /// positive (`inf` allowed), the probabilities in `[0, 1]` and the outlier std not
+    /// negative, the last two given together.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         validate::validate(self)
     }

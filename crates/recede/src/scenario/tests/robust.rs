@@ -9,6 +9,11 @@ use crate::ocp::Loss;
 use crate::scenario::{arrival_cost, build, ArrivalKind, Scenario, Startup};
 use crate::solver::SolverSettings;
 
+const HUBER: &str = "huber = [3.0, 3.0, 3.0, 3.0, 3.0, 3.0]";
+const PROBABILITY: &str = "outlier_probability = [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]";
+const STD: &str =
+    "outlier_std = [0.1, 0.5235987755982988, 0.1, 0.5235987755982988, 0.1, 0.5235987755982988]";
+
 fn outliers() -> Scenario {
     Scenario::builtin("outliers").unwrap()
 }
@@ -34,8 +39,8 @@ fn without_the_new_fields_a_scenario_keeps_todays_arrival_and_losses() {
 fn the_outliers_preset_round_trips_with_its_new_fields() {
     let s = outliers();
     assert_eq!(s.arrival_kind(), ArrivalKind::Kalman);
-    assert_eq!(s.estimator.huber, [3.0, 3.0]);
-    assert_eq!(s.noise.outlier_probability, [0.05, 0.05]);
+    assert_eq!(s.estimator.huber, [3.0; 6]);
+    assert_eq!(s.noise.outlier_probability, [0.05; 6]);
     let text = s.to_toml_string().unwrap();
     assert!(text.contains("arrival = \"kalman\""), "{text}");
     let back = Scenario::from_toml_str(&text).unwrap();
@@ -92,10 +97,7 @@ fn huber_thresholds_are_in_standard_deviations_under_either_weighting() {
     let s = outliers();
     assert_eq!(
         s.measurement_losses(),
-        [
-            Loss::PseudoHuber { delta: 3.0 },
-            Loss::PseudoHuber { delta: 3.0 }
-        ]
+        [Loss::PseudoHuber { delta: 3.0 }; 6]
     );
     // inverse_std: w = 1/std, so delta = c sqrt(std); an infinite c keeps a channel
     // quadratic.
@@ -104,7 +106,7 @@ fn huber_thresholds_are_in_standard_deviations_under_either_weighting() {
         "weighting = \"inverse_covariance\"",
         "weighting = \"inverse_std\"",
     )
-    .replace("huber = [3.0, 3.0]", "huber = [2.0, inf]");
+    .replace(HUBER, "huber = [2.0, inf, 3.0, 3.0, 3.0, 3.0]");
     let s = Scenario::from_toml_str(&t).unwrap();
     let losses = s.measurement_losses();
     let Loss::PseudoHuber { delta } = losses[0] else {
@@ -123,7 +125,7 @@ fn the_mhe_is_built_with_the_scenarios_arrival_and_losses() {
     let m =
         build::mhe::<_, 3, 2>(Unicycle, build::sensors(&s), &s, SolverSettings::default()).unwrap();
     let p = m.mhe().arrival_covariance().expect("a propagated prior");
-    assert_eq!(p[(0, 0)], 0.1 * 0.1);
+    assert!((p[(0, 0)] - 0.01).abs() < 1e-15, "{p}");
     assert_eq!(p[(2, 1)], 0.0);
     assert_eq!(m.mhe().problem().losses(), s.measurement_losses());
     // The seed: no arrival cost, quadratic losses.
@@ -143,41 +145,49 @@ fn bad_arrival_huber_and_outlier_fields_are_named() {
         (
             "huber = [3.0]",
             "estimator.huber",
-            "has 1 entries, expected 2",
+            "has 1 entries, expected 6",
         ),
         (
-            "huber = [3.0, 0.0]",
+            "huber = [3.0, 0.0, 3, 3, 3, 3]",
             "estimator.huber[1]",
             "must be positive",
         ),
-        ("huber = [-1.0, 3.0]", "estimator.huber[0]", "got -1"),
-        ("huber = [nan, 3.0]", "estimator.huber[0]", "got NaN"),
+        (
+            "huber = [-1.0, 3, 3, 3, 3, 3]",
+            "estimator.huber[0]",
+            "got -1",
+        ),
+        (
+            "huber = [nan, 3, 3, 3, 3, 3]",
+            "estimator.huber[0]",
+            "got NaN",
+        ),
     ] {
-        let e = error_of("outliers", "huber = [3.0, 3.0]", to);
+        let e = error_of("outliers", HUBER, to);
         assert!(e.starts_with(field), "{to}: {e}");
         assert!(e.contains(reason), "{to}: {e}");
     }
-    let p = "outlier_probability = [0.05, 0.05]";
+    let p = PROBABILITY;
     for (to, field, reason) in [
         (
-            "outlier_probability = [0.05, 1.5]",
+            "outlier_probability = [0.05, 1.5, 0, 0, 0, 0]",
             "noise.outlier_probability[1]",
             "must be in [0, 1], got 1.5",
         ),
         (
-            "outlier_probability = [-0.1, 0.05]",
+            "outlier_probability = [-0.1, 0, 0, 0, 0, 0]",
             "noise.outlier_probability[0]",
             "got -0.1",
         ),
         (
-            "outlier_probability = [nan, 0.05]",
+            "outlier_probability = [nan, 0, 0, 0, 0, 0]",
             "noise.outlier_probability[0]",
             "got NaN",
         ),
         (
             "outlier_probability = [0.05, 0.05, 0.05]",
             "noise.outlier_probability",
-            "has 3 entries, expected 2",
+            "has 3 entries, expected 6",
         ),
         ("", "noise.outlier_probability", "missing"),
     ] {
@@ -185,14 +195,10 @@ fn bad_arrival_huber_and_outlier_fields_are_named() {
         assert!(e.starts_with(field), "{to}: {e}");
         assert!(e.contains(reason), "{to}: {e}");
     }
-    let e = error_of(
-        "outliers",
-        "outlier_std = [0.1, 0.5235987755982988]",
-        "outlier_std = [0.1, -0.5]",
-    );
+    let e = error_of("outliers", STD, "outlier_std = [0.1, -0.5, 0, 0, 0, 0]");
     assert!(e.starts_with("noise.outlier_std[1]"), "{e}");
     assert!(e.contains("must not be negative, got -0.5"), "{e}");
-    let e = error_of("outliers", "outlier_std = [0.1, 0.5235987755982988]", "");
+    let e = error_of("outliers", STD, "");
     assert!(e.starts_with("noise.outlier_std: missing"), "{e}");
     // The seed takes the fields too.
     let e = seed_error(
@@ -225,6 +231,6 @@ fn outliers_leave_the_actuators_alone_and_touch_only_the_drawn_steps() {
             }
         }
     }
-    // 800 channel-steps at p = 0.05: 40 expected, binomial std 6.2.
-    assert!((15..=65).contains(&hits), "{hits}");
+    // 2400 channel-steps at p = 0.05: 120 expected, binomial std 10.7.
+    assert!((66..=174).contains(&hits), "{hits}");
 }
