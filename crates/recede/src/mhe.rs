@@ -10,13 +10,15 @@
 //! The arrival cost is an [`ArrivalCost`]: none, the seed's fixed diagonal weight (its mean
 //! carried forward), or a prior whose covariance is propagated at every slide by the EKF
 //! recursion along the MHE's own solution ([`ArrivalCost::Filtering`], the "filtering"
-//! update of Rao, Rawlings & Mayne 2003). The estimator is usable from the first
+//! update of Rao, Rawlings & Mayne 2003; with the prior's mean by the EKF step,
+//! [`ArrivalCost::Kalman`]; or their "smoothing" update, [`ArrivalCost::Smoothing`]). The
+//! estimator is usable from the first
 //! measurement on: a window of zero controls is the prior plus that measurement.
 
 use crate::model::{Discretized, Measurement, StepModel};
 use crate::ocp::{filtering_step, spd_inverse, Arrival, MheProblem, ProblemDataError};
 use crate::solver::{SettingsError, SolveInfo, Solver, SolverSettings};
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 use std::collections::VecDeque;
 
 /// The seed's MHE: the unicycle seen by the range-bearing sensor at the origin.
@@ -62,6 +64,34 @@ pub enum ArrivalCost<const NX: usize> {
         /// The initial covariance `P0` (symmetric positive definite).
         covariance: SMatrix<f64, NX, NX>,
     },
+    /// The "smoothing" update of Rao, Rawlings & Mayne (2003): the prior on the new first
+    /// state `x_k` is the previous window's smoothed estimate of it with its smoothed
+    /// covariance `Pi`, minus the measurements counted twice (those of `x_k .. x_n`, which
+    /// the new window's stage costs hold again). Linearised at the previous solution, the
+    /// correction is the information `(Lambda, eta)` those measurements (and the process
+    /// noise between them) carry about `x_k`, found by a backward information filter; by
+    /// the two-filter identity `Pi^-1 - Lambda` is the forward-propagated `P^-1` of
+    /// [`ArrivalCost::Filtering`], and the prior's mean is the smoothed estimate moved by
+    /// `-P eta`. The covariance is propagated as in [`ArrivalCost::Filtering`]; on a linear
+    /// system without active bounds the MHE with it is the Kalman filter.
+    Smoothing {
+        /// The initial mean.
+        mean: [f64; NX],
+        /// The initial covariance `P0` (symmetric positive definite).
+        covariance: SMatrix<f64, NX, NX>,
+    },
+}
+
+/// How a propagated arrival prior's mean moves as the window slides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum MeanUpdate {
+    /// The previous solution's estimate of the new first state ([`ArrivalCost::Filtering`]).
+    Solution,
+    /// The EKF step of the prior ([`ArrivalCost::Kalman`]).
+    Kalman,
+    /// The smoothed estimate less the measurements counted twice
+    /// ([`ArrivalCost::Smoothing`]).
+    Smoothing,
 }
 
 /// The outcome of one estimator solve.
@@ -83,8 +113,8 @@ pub struct MovingHorizon<F, H, const NX: usize, const NU: usize, const NV: usize
     solver: Solver<NX, NV>,
     /// The propagated arrival covariance `P` (the [`ArrivalCost::Filtering`] mode).
     covariance: Option<SMatrix<f64, NX, NX>>,
-    /// Whether the propagated prior's mean follows the EKF step ([`ArrivalCost::Kalman`]).
-    kalman_mean: bool,
+    /// How the propagated prior's mean moves.
+    mean_update: MeanUpdate,
     window: usize,
     /// The window's measurements, `NY` per stage, flat.
     measurements: VecDeque<f64>,
@@ -122,7 +152,7 @@ where
             problem,
             solver,
             covariance: None,
-            kalman_mean: false,
+            mean_update: MeanUpdate::Solution,
             window,
             measurements: VecDeque::with_capacity((window + 2) * ny),
             masks: VecDeque::with_capacity((window + 2) * ny),
@@ -153,7 +183,8 @@ where
             }
             ArrivalCost::Fixed { mean, weight } => self.set_prior(mean, weight),
             ArrivalCost::Filtering { mean, covariance }
-            | ArrivalCost::Kalman { mean, covariance } => {
+            | ArrivalCost::Kalman { mean, covariance }
+            | ArrivalCost::Smoothing { mean, covariance } => {
                 let a = Arrival::from_covariance(mean, &covariance).ok_or(
                     ProblemDataError::Invalid {
                         name: "prior_covariance",
@@ -165,7 +196,11 @@ where
                 self.problem.arrival = None;
                 self.problem.arrival_dense = Some(a);
                 self.covariance = Some((covariance + covariance.transpose()) * 0.5);
-                self.kalman_mean = matches!(arrival, ArrivalCost::Kalman { .. });
+                self.mean_update = match arrival {
+                    ArrivalCost::Kalman { .. } => MeanUpdate::Kalman,
+                    ArrivalCost::Smoothing { .. } => MeanUpdate::Smoothing,
+                    _ => MeanUpdate::Solution,
+                };
             }
         }
         Ok(())
@@ -289,8 +324,16 @@ where
                 None => break,
             }
         }
-        if solved && !self.kalman_mean {
-            mean = self.solver.iterate().state(k);
+        if solved {
+            match self.mean_update {
+                MeanUpdate::Solution => mean = self.solver.iterate().state(k),
+                MeanUpdate::Kalman => {}
+                MeanUpdate::Smoothing => {
+                    mean = self
+                        .smoothing_mean(k, &covariance)
+                        .unwrap_or_else(|| self.solver.iterate().state(k));
+                }
+            }
         }
         self.covariance = Some(covariance);
         self.problem.arrival_dense = Some(Arrival { mean, weight });
@@ -323,6 +366,41 @@ where
             .iter()
             .all(|v| v.is_finite())
             .then_some((next_mean, cov, w))
+    }
+
+    /// The smoothing update's prior mean for the new first state `x_k` (the previous
+    /// window, of `n` controls, still in the problem and its solution in the solver):
+    /// `x_k - P eta`, with `x_k` the smoothed estimate, `P` the propagated covariance and
+    /// `eta` the information vector that the measurements of stages `k..=n` and the process
+    /// noise between them carry about `x_k`, by a backward information filter in deviations
+    /// from the solution. `None` when a step is singular.
+    fn smoothing_mean(&self, k: usize, covariance: &SMatrix<f64, NX, NX>) -> Option<[f64; NX]> {
+        let p = &self.problem;
+        let it = self.solver.iterate();
+        let n = p.controls().len();
+        let (mut lambda, mut eta) = p.measurement_linearization(n, &it.state(n));
+        for j in (k..n).rev() {
+            let x = it.state(j);
+            let (a, qx) = p.transition_covariance(j, &x, &it.control(j));
+            // The prior mean of the deviation of x_{j+1}: the nominal input's prediction
+            // less the solution's next state (G (nominal - v), to first order).
+            let nominal = p.predict(j, &x, &p.nominal_input(j));
+            let c = SVector::from(p.state_difference(&nominal, &it.state(j + 1)));
+            // The likelihood convolved with the process noise: (I + Lambda Qx)^-1 (Lambda, eta).
+            let s_inv = (SMatrix::<f64, NX, NX>::identity() + lambda * qx).try_inverse()?;
+            let lt = s_inv * lambda;
+            let et = s_inv * eta;
+            let lt = (lt + lt.transpose()) * 0.5;
+            lambda = a.transpose() * lt * a;
+            eta = a.transpose() * (et - lt * c);
+            let (info, b) = p.measurement_linearization(j, &x);
+            lambda += info;
+            eta += b;
+        }
+        let dx = covariance * eta;
+        let xk = it.state(k);
+        let mean: [f64; NX] = std::array::from_fn(|i| xk[i] - dx[i]);
+        mean.iter().all(|v| v.is_finite()).then_some(mean)
     }
 
     /// The mean of the arrival cost in force, if any.
