@@ -12,8 +12,9 @@
 //!
 //! The statistics follow the model: one RMSE per state, named by the model's state names.
 //! [`compare`] runs the same seeds with several estimators. [`Options::bound`] is the hook
-//! for a per-run lower bound on the RMSE (e.g. a posterior Cramer-Rao bound): when it gives
-//! one, the summary adds RMSE / bound statistics.
+//! for a per-run lower bound on the RMSE: when it gives one, the summary adds RMSE / bound
+//! statistics. [`cramer_rao_bound`] is one for any scenario, the posterior Cramér-Rao bound
+//! along each run's true trajectory (see [`bound_trace`] for what it assumes).
 //!
 //! ```no_run
 //! use recede::montecarlo;
@@ -24,6 +25,7 @@
 //! println!("{} of {} reached the goal", result.summary.reached_goal, result.summary.runs);
 //! ```
 
+mod bound;
 mod outcome;
 mod stats;
 
@@ -32,6 +34,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
+pub use bound::{bound_trace, cramer_rao_bound, BoundTrace};
 pub use outcome::{empty_summary, RunError, RunOutcome, RunTiming, SeedRun};
 pub use stats::{FailureCount, Stats, Summary, TimeHistogram, TimePercentiles, TimingSummary};
 

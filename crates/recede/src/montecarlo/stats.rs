@@ -225,6 +225,10 @@ pub struct Summary {
     pub states: Vec<String>,
     /// RMSE of each state over each run.
     pub rmse: Vec<Stats>,
+    /// The run's bound on the RMSE of each state ([`RunOutcome::bound_rmse`]), over the runs
+    /// that have one (absent when none has).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bound_rmse: Option<Vec<Stats>>,
     /// RMSE divided by the run's bound, per state, over the runs that have a bound (absent
     /// when none has).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -285,6 +289,17 @@ impl Summary {
             .iter()
             .filter_map(|o| o.bound_rmse.as_ref().map(|b| (*o, b)))
             .collect();
+        let bound_rmse = (!bounded.is_empty()).then(|| {
+            (0..nx)
+                .map(|i| {
+                    Stats::of(
+                        bounded
+                            .iter()
+                            .map(|(_, b)| b.get(i).copied().unwrap_or(f64::NAN)),
+                    )
+                })
+                .collect()
+        });
         let rmse_over_bound = (!bounded.is_empty()).then(|| {
             (0..nx)
                 .map(|i| {
@@ -323,6 +338,7 @@ impl Summary {
             rmse: (0..nx)
                 .map(|i| stats(&|o| o.summary.rmse.get(i).copied().unwrap_or(f64::NAN)))
                 .collect(),
+            bound_rmse,
             rmse_over_bound,
             steps: stats(&|o| o.summary.steps as f64),
             mpc_iterations_median: stats(&|o| o.summary.mpc_iterations.median),

@@ -1,0 +1,177 @@
+//! The estimation limit in the Monte Carlo ([`montecarlo::cramer_rao_bound`]): on a
+//! linear-Gaussian scenario (a double integrator written as equations, a linear position
+//! sensor) the bound along a run is the Kalman filter's covariance, computed here by hand,
+//! at every time, for both start-ups; and on the seed scenario the EKF's RMSE is not below
+//! the bound (on average over seeds, with a tolerance for the finite sample).
+
+use nalgebra::{Matrix2, RowVector2, Vector2};
+use recede::montecarlo::{self, bound_trace, Options};
+use recede::scenario::{EstimatorKind, Scenario, Startup};
+use recede::sim::LoopSettings;
+
+const DT: f64 = 0.1;
+const ACTUATOR_STD: f64 = 0.2;
+const SENSOR_STD: f64 = 0.05;
+const PRIOR_STD: [f64; 2] = [0.1, 0.2];
+const HORIZON: usize = 5;
+
+fn linear(startup: &str) -> Scenario {
+    let text = format!(
+        r#"
+name = "linear"
+description = "double integrator, linear sensor"
+dt = {DT}
+integrator = "euler"
+duration = 3.0
+start = [0.0, 0.0]
+goal = [1.0, 0.0]
+goal_control = [0.0]
+goal_tolerance = 1e-9
+robot_diameter = 0.3
+
+[model]
+kind = "equations"
+states = ["p", "v"]
+controls = ["a"]
+rhs = ["v", "a"]
+
+[reference]
+kind = "goal"
+
+[mpc]
+horizon = 10
+state_weight = [10.0, 1.0]
+control_weight = [0.1]
+terminal_weight = [10.0, 1.0]
+state_lower = [-inf, -inf]
+state_upper = [inf, inf]
+control_lower = [-5.0]
+control_upper = [5.0]
+
+[estimator]
+kind = "ekf"
+horizon = {HORIZON}
+weighting = "inverse_covariance"
+startup = "{startup}"
+prior_std = [{}, {}]
+state_lower = [-inf, -inf]
+state_upper = [inf, inf]
+control_lower = [-10.0]
+control_upper = [10.0]
+
+[noise]
+actuator_std = [{ACTUATOR_STD}]
+
+[[sensors]]
+kind = "equations"
+outputs = ["p"]
+names = ["pos"]
+std = [{SENSOR_STD}]
+"#,
+        PRIOR_STD[0], PRIOR_STD[1]
+    );
+    let s = Scenario::from_toml_str(&text).expect("a valid scenario");
+    s.validate().expect("valid");
+    s
+}
+
+/// The Kalman filter's covariance recursion, by hand: `P_k` after the measurement of time
+/// `k`, for `k = first ..= last`, from `p` before the measurement of time `first`.
+fn kalman(mut p: Matrix2<f64>, first: usize, last: usize) -> Vec<Matrix2<f64>> {
+    let a = Matrix2::new(1.0, DT, 0.0, 1.0);
+    let b = Vector2::new(0.0, DT);
+    let h = RowVector2::new(1.0, 0.0);
+    let r = SENSOR_STD * SENSOR_STD;
+    let mut out = Vec::new();
+    for k in first..=last {
+        if k > first {
+            p = a * p * a.transpose() + b * b.transpose() * (ACTUATOR_STD * ACTUATOR_STD);
+        }
+        let s = (h * p * h.transpose())[(0, 0)] + r;
+        let gain = p * h.transpose() / s;
+        p = (Matrix2::identity() - gain * h) * p;
+        out.push(p);
+    }
+    out
+}
+
+fn check_against_kalman(startup: &str, first: usize, p_first: Matrix2<f64>) {
+    let s = linear(startup);
+    let mut noise = s.noise_source(7).unwrap();
+    let record = recede::scenario::run(&s, &mut noise, &LoopSettings::default()).unwrap();
+    let last = record.steps.len();
+    assert!(last > 20, "the run is long enough: {last} steps");
+    let trace = bound_trace(&s, &record).unwrap().expect("a bound");
+    assert_eq!(trace.first, first);
+    let expected = kalman(p_first, first, last);
+    assert_eq!(trace.variance.len(), expected.len());
+    for (k, (got, want)) in trace.variance.iter().zip(&expected).enumerate() {
+        for i in 0..2 {
+            let (g, w) = (got[i], want[(i, i)]);
+            assert!(
+                (g - w).abs() <= 1e-12 + 1e-9 * w,
+                "time {}: state {i}: bound {g} vs Kalman {w}",
+                first + k
+            );
+        }
+    }
+    // The RMS covers the times the RMSE covers: the estimator's (from the first noisy
+    // measurement on) and the final one.
+    let from = first
+        .max(1)
+        .max(if startup == "seed" { HORIZON } else { 0 });
+    let counted = &expected[from - first..];
+    let rms = montecarlo::cramer_rao_bound(&s, &record).unwrap();
+    for (i, got) in rms.iter().enumerate() {
+        let want = (counted.iter().map(|p| p[(i, i)]).sum::<f64>() / counted.len() as f64).sqrt();
+        assert!(
+            (got - want).abs() <= 1e-12 * want,
+            "state {i}: {got} vs {want}"
+        );
+    }
+}
+
+#[test]
+fn on_a_linear_scenario_with_the_growing_start_up_the_bound_is_the_kalman_covariance() {
+    let p0 = Matrix2::from_diagonal(&Vector2::from(PRIOR_STD.map(|v| v * v)));
+    check_against_kalman("growing", 0, p0);
+}
+
+#[test]
+fn with_the_seed_start_up_the_bound_starts_from_the_truth_known_at_the_last_known_step() {
+    check_against_kalman("seed", HORIZON - 1, Matrix2::zeros());
+}
+
+#[test]
+fn the_ekf_on_the_seed_scenario_is_not_below_the_bound() {
+    let mut s = Scenario::builtin("seed").unwrap();
+    s.estimator.kind = EstimatorKind::Ekf;
+    assert_eq!(s.estimator.startup, Startup::Seed);
+    let bound: &montecarlo::BoundFn = &montecarlo::cramer_rao_bound;
+    let options = Options {
+        jobs: 1,
+        bound: Some(bound),
+    };
+    let r = montecarlo::run_with(&s, 1..9, &options, |_| {}).unwrap();
+    assert_eq!(r.summary.finished, 8);
+    let ratios = r.summary.rmse_over_bound.as_ref().expect("ratios");
+    for (name, stats) in r.summary.states.iter().zip(ratios) {
+        assert_eq!(stats.count, 8, "{name}");
+        // The bound holds on the expected squared error: a finite sample's mean ratio may
+        // fall a little below 1, not far.
+        assert!(
+            stats.mean >= 0.85,
+            "{name}: mean RMSE / bound {}",
+            stats.mean
+        );
+        assert!(stats.mean < 5.0, "{name}: mean RMSE / bound {}", stats.mean);
+    }
+    for run in &r.runs {
+        let b = run
+            .outcome
+            .bound_rmse
+            .as_ref()
+            .expect("every run has a bound");
+        assert!(b.iter().all(|v| v.is_finite() && *v > 0.0), "{b:?}");
+    }
+}
