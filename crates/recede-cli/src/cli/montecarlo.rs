@@ -64,6 +64,10 @@ pub struct MontecarloArgs {
     /// depend on the seeds only (byte-identical from run to run, and after a merge).
     #[arg(long)]
     pub no_timing: bool,
+    /// Leave out the estimation limit (the posterior Cramer-Rao bound along each run's
+    /// true trajectory, and each estimator's RMSE / bound per state).
+    #[arg(long)]
+    pub no_bound: bool,
 }
 
 /// The estimators of `--compare`, in the order given.
@@ -104,6 +108,13 @@ const MONTECARLO_AFTER_HELP: &str = "\
 A run that fails (the solver or the noise gives an error, or a bug panics) is a row of
 runs.csv with its error text; the table lists the reasons with how many runs each stopped,
 and every statistic covers only the runs that finished.
+
+The estimation limit: each run also gets the posterior Cramer-Rao bound along its true
+trajectory (the scenario's Gaussian noise, from the estimator's own prior; with the seed
+start-up from the truth known at the last known step), and the table, runs.csv
+(bound_rmse_<state>), summary.json (rmse_over_bound) and the figure show each estimator's
+RMSE / bound per state: 1 is the best any estimator can do on average. --no-bound leaves it
+out.
 
 Sweeps larger than one machine: run shards with --first-seed S --runs N (e.g. one per
 job of a batch scheduler), then `recede montecarlo merge DIR... --out DIR`. The merge
@@ -169,9 +180,10 @@ pub fn execute(args: &MontecarloArgs) -> Result<u8, CliError> {
     let bar = progress_bar(total);
     // `inc`, not `set_position`: completions arrive out of order from the workers.
     let progress = |_done: usize| bar.inc(1);
+    let bound: &mc::BoundFn = &mc::cramer_rao_bound;
     let options = mc::Options {
         jobs,
-        ..mc::Options::default()
+        bound: (!args.no_bound).then_some(bound),
     };
     let timing = !args.no_timing;
     let result = if args.compare.is_some() {

@@ -13,8 +13,9 @@ const SUPERSAMPLE: u32 = 2;
 /// A panel: its label and the per-run value it shows.
 type Metric = (String, Box<dyn Fn(&RunOutcome) -> f64>);
 
-/// The panels for a model with `states`: the final distances, one RMSE per state, steps.
-fn metrics(states: &[String]) -> Vec<Metric> {
+/// The panels for a model with `states`: the final distances, one RMSE per state, steps,
+/// and with a bound one RMSE / bound per state (the distance to the estimation limit).
+fn metrics(states: &[String], bound: bool) -> Vec<Metric> {
     let mut m: Vec<Metric> = vec![
         (
             "final truth-goal distance".into(),
@@ -35,6 +36,17 @@ fn metrics(states: &[String]) -> Vec<Metric> {
         "steps".into(),
         Box::new(|o: &RunOutcome| o.summary.steps as f64),
     ));
+    if bound {
+        for (i, name) in states.iter().enumerate() {
+            m.push((
+                format!("RMSE / bound {name}"),
+                Box::new(move |o: &RunOutcome| {
+                    let bound = o.bound_rmse.as_ref().and_then(|b| b.get(i).copied());
+                    o.summary.rmse.get(i).copied().unwrap_or(f64::NAN) / bound.unwrap_or(f64::NAN)
+                }),
+            ));
+        }
+    }
     m
 }
 
@@ -187,9 +199,11 @@ fn draw_figure<DB: DrawingBackend>(
             .map_err(draw_error)?;
         x += patch + gap + width + entry_gap;
     }
-    let metrics = metrics(&first.states);
-    let rows = metrics.len().div_ceil(3);
-    for (panel, (label, metric)) in rest.split_evenly((rows, 3)).iter().zip(&metrics) {
+    let bound = results.iter().any(|r| super::has_bound(r));
+    let metrics = metrics(&first.states, bound);
+    let columns = if metrics.len() > 9 { 4 } else { 3 };
+    let rows = metrics.len().div_ceil(columns);
+    for (panel, (label, metric)) in rest.split_evenly((rows, columns)).iter().zip(&metrics) {
         let values: Vec<Vec<f64>> = results
             .iter()
             .map(|r| {

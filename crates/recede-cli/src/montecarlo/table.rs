@@ -171,6 +171,11 @@ fn stat_rows(s: &Summary) -> Vec<(String, Stats)> {
     for (name, stats) in s.states.iter().zip(&s.rmse) {
         rows.push((format!("RMSE {name}"), *stats));
     }
+    if let Some(bounds) = &s.bound_rmse {
+        for (name, stats) in s.states.iter().zip(bounds) {
+            rows.push((format!("bound on RMSE {name}"), *stats));
+        }
+    }
     if let Some(ratios) = &s.rmse_over_bound {
         for (name, stats) in s.states.iter().zip(ratios) {
             rows.push((format!("RMSE / bound {name}"), *stats));
