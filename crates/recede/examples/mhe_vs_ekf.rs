@@ -1,5 +1,6 @@
 //! The seed scenario's estimators side by side on the same data: the seed's MHE (fixed
-//! arrival weight), the MHE with the propagated arrival cost, and the EKF.
+//! arrival weight), the MHE with the propagated arrival cost (filtering, Kalman and
+//! smoothing updates), and the EKF.
 //!
 //! ```sh
 //! cargo run --release -p recede --example mhe_vs_ekf -- [--seeds N]
@@ -10,7 +11,8 @@
 //! then replayed through every estimator, from the scenario's start and prior. Prints the
 //! RMS error in px, py and theta over the steps after the first window (k >= 30), pooled
 //! over the seeds, and the median and 90th percentile of the MHE solve times; last, the
-//! posterior Cramér-Rao bound along the same true trajectories (RMS of `sqrt(diag P)`).
+//! posterior Cramér-Rao bound along the same true trajectories (RMS of `sqrt(diag P)`),
+//! and what that bound costs `recede montecarlo` per run against the closed-loop run.
 
 use nalgebra::SMatrix;
 use recede::ekf::Ekf;
@@ -47,6 +49,9 @@ enum Variant {
     Filtering,
     /// Inverse-covariance weights, mean and covariance by the EKF step.
     Kalman,
+    /// Inverse-covariance weights, the smoothing update (smoothed mean less the
+    /// measurements counted twice).
+    Smoothing,
 }
 
 fn mhe(s: &Scenario, v: Variant) -> Mhe<Unicycle, RangeBearing, 3, 2> {
@@ -79,18 +84,21 @@ fn mhe(s: &Scenario, v: Variant) -> Mhe<Unicycle, RangeBearing, 3, 2> {
             mean: start,
             covariance: SMatrix::from_diagonal(&seed_p.map(|p| 1.0 / p).into()),
         },
-        Variant::Filtering | Variant::Kalman => {
+        Variant::Filtering | Variant::Kalman | Variant::Smoothing => {
             let covariance = SMatrix::from_diagonal(&prior_var.into());
-            if v == Variant::Kalman {
-                ArrivalCost::Kalman {
+            match v {
+                Variant::Kalman => ArrivalCost::Kalman {
                     mean: start,
                     covariance,
-                }
-            } else {
-                ArrivalCost::Filtering {
+                },
+                Variant::Smoothing => ArrivalCost::Smoothing {
                     mean: start,
                     covariance,
-                }
+                },
+                _ => ArrivalCost::Filtering {
+                    mean: start,
+                    covariance,
+                },
             }
         }
     };
@@ -211,13 +219,23 @@ fn main() {
         ("MHE filtering arrival, inverse_std", Variant::SeedFiltering),
         ("MHE filtering arrival, inverse_cov", Variant::Filtering),
         ("MHE kalman arrival, inverse_cov", Variant::Kalman),
+        ("MHE smoothing arrival, inverse_cov", Variant::Smoothing),
     ];
     let mut errs: Vec<Vec<[f64; 3]>> = vec![Vec::new(); variants.len() + 1];
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let mut bound: Vec<[f64; 3]> = Vec::new();
+    // Wall time of a closed-loop run and of the Monte Carlo's bound along it (what
+    // `recede montecarlo` adds per run), s.
+    let (mut run_times, mut bound_times) = (Vec::new(), Vec::new());
     for seed in 1..=seeds {
         let mut noise = s.noise_source(seed).expect("noise");
+        let started = std::time::Instant::now();
         let out = run(&s, &mut noise, &LoopSettings::default()).expect("run");
+        run_times.push(started.elapsed().as_secs_f64());
+        let started = std::time::Instant::now();
+        let b = recede::montecarlo::cramer_rao_bound(&s, &out);
+        bound_times.push(started.elapsed().as_secs_f64());
+        assert!(b.is_some(), "a bound for every run");
         let d = Data {
             truth: out.steps.iter().map(|r| arr(&r.truth)).collect(),
             y: out.steps.iter().map(|r| arr(&r.measurement)).collect(),
@@ -259,6 +277,11 @@ fn main() {
         r[0] * 1e3,
         r[1] * 1e3,
         r[2] * 1e3
+    );
+    println!(
+        "closed-loop run, median {:.1} ms; its bound in recede montecarlo, median {:.1} us",
+        percentile(&mut run_times, 0.5) * 1e3,
+        percentile(&mut bound_times, 0.5) * 1e6
     );
     let b = rms(&bound);
     println!(
