@@ -21,6 +21,9 @@ pub enum ArrivalKind {
     Filtering,
     /// As `filtering`, the mean following the same EKF step ([`ArrivalCost::Kalman`]).
     Kalman,
+    /// The smoothing update: the prior from the previous window's smoothed estimate and
+    /// covariance, corrected for the measurements counted twice ([`ArrivalCost::Smoothing`]).
+    Smoothing,
 }
 
 impl ArrivalKind {
@@ -54,6 +57,10 @@ pub fn arrival_cost<const NX: usize>(
             covariance: covariance(),
         },
         ArrivalKind::Kalman => ArrivalCost::Kalman {
+            mean,
+            covariance: covariance(),
+        },
+        ArrivalKind::Smoothing => ArrivalCost::Smoothing {
             mean,
             covariance: covariance(),
         },

@@ -222,8 +222,8 @@ pub struct EstimatorConfig {
     /// arrival cost and the EKF (each `> 0`).
     pub prior_std: Vec<f64>,
     /// The MHE's arrival cost on the window's first state: `none`, `fixed` (the seed's
-    /// diagonal weight from `prior_std`), `filtering` or `kalman` (a covariance propagated
-    /// at every slide). Default: `fixed` with the growing start-up, `none` with the seed's
+    /// diagonal weight from `prior_std`), `filtering`, `kalman` or `smoothing` (a covariance
+    /// propagated at every slide). Default: `fixed` with the growing start-up, `none` with the seed's
     /// (see [`Scenario::arrival_kind`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arrival: Option<ArrivalKind>,

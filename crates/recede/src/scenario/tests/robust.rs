@@ -46,7 +46,7 @@ fn the_outliers_preset_round_trips_with_its_new_fields() {
     let back = Scenario::from_toml_str(&text).unwrap();
     assert_eq!(back, s);
     assert_eq!(back.to_toml_string().unwrap(), text);
-    for word in ["none", "fixed", "filtering", "kalman"] {
+    for word in ["none", "fixed", "filtering", "kalman", "smoothing"] {
         let t = edited(
             "outliers",
             "arrival = \"kalman\"",
