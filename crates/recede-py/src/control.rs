@@ -10,10 +10,11 @@ use recede::solver::SolverSettings;
 use crate::errors;
 use crate::scenario::Scenario;
 
-/// The MPC of a scenario (its model, horizon, weights, bounds and obstacles). Each
-/// `step(x)` plans from the state `x`, warm-started from the previous plan shifted by one
-/// step, and returns the control to apply now; a failed solve falls back to the previous
-/// plan (`fallback` says so).
+/// The MPC of a scenario (its model, horizon, weights, bounds, obstacles and reference),
+/// built exactly as `recede.run` builds it. Each `step(x, t)` plans from the state `x` at
+/// time `t` (stage `k` tracks the scenario's reference at `t + k dt`), warm-started from
+/// the previous plan shifted by one step, and returns the control to apply now; a failed
+/// solve falls back to the previous plan (`fallback` says so).
 #[pyclass(module = "recede")]
 pub struct Mpc {
     // Python may hand the object to any thread; the planner is used by one at a time.
@@ -37,8 +38,17 @@ impl Mpc {
         })
     }
 
-    /// Plans from the state `x` and returns the control to apply now.
-    fn step<'py>(&mut self, py: Python<'py>, x: Vec<f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    /// Plans from the state `x` at time `t` (s) and returns the control to apply now.
+    #[pyo3(signature = (x, t=0.0))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: Vec<f64>,
+        t: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if !t.is_finite() {
+            return Err(errors::bad_input(format!("t: must be finite, got {t}")));
+        }
         if x.len() != self.nx {
             return Err(errors::bad_input(format!(
                 "x: expected {} states, got {}",
@@ -56,7 +66,7 @@ impl Mpc {
             .planner
             .get_mut()
             .unwrap_or_else(|poisoned| poisoned.into_inner())
-            .plan(&x);
+            .plan_at(&x, t);
         let control = PyArray1::from_slice(py, &plan.control);
         self.last = Some(plan);
         Ok(control)

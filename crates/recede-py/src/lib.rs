@@ -6,6 +6,7 @@
 
 mod control;
 mod errors;
+mod estimate;
 mod montecarlo;
 mod run;
 mod scenario;
@@ -19,6 +20,7 @@ fn _recede(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scenario::Scenario>()?;
     m.add_class::<run::Run>()?;
     m.add_class::<control::Mpc>()?;
+    m.add_class::<estimate::Mhe>()?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(montecarlo::montecarlo, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

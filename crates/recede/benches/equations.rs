@@ -153,14 +153,14 @@ fn evaluations(c: &mut Criterion) {
     });
 }
 
-/// Interleaved warm and cold solves, the best of 300 each: on a shared, loaded machine the
-/// criterion groups above run one after the other under different load, so this prints the
-/// ratio measured under the same conditions.
+/// Interleaved warm and cold solves, 300 each: on a shared, loaded machine the criterion
+/// groups above run one after the other under different load, so this prints the best and
+/// median times and their ratios measured under the same conditions.
 fn interleaved_ratio() {
     let eq = EquationDynamics::<3, 2>::new(&unicycle_spec()).unwrap();
     let (m_eq, x_eq) = warm_mpc(eq);
     let (m_ad, x_ad) = warm_mpc(AdUnicycle);
-    let mut best = [f64::INFINITY; 4];
+    let mut times: [Vec<f64>; 4] = Default::default();
     for _ in 0..300 {
         for (i, reset) in [(0, false), (2, true)] {
             let mut m = m_eq.clone();
@@ -169,23 +169,31 @@ fn interleaved_ratio() {
             }
             let t = Instant::now();
             black_box(m.step(x_eq));
-            best[i] = best[i].min(t.elapsed().as_secs_f64());
+            times[i].push(t.elapsed().as_secs_f64());
             let mut m = m_ad.clone();
             if reset {
                 m.reset();
             }
             let t = Instant::now();
             black_box(m.step(x_ad));
-            best[i + 1] = best[i + 1].min(t.elapsed().as_secs_f64());
+            times[i + 1].push(t.elapsed().as_secs_f64());
         }
     }
-    for (label, e, r) in [("warm", best[0], best[1]), ("cold", best[2], best[3])] {
+    for t in &mut times {
+        t.sort_by(f64::total_cmp);
+    }
+    let best = |i: usize| times[i][0];
+    let median = |i: usize| times[i][times[i].len() / 2];
+    for (label, e, r) in [("warm", 0, 1), ("cold", 2, 3)] {
         eprintln!(
-            "seed MPC {label}, best of 300 interleaved: equations {:.1} us, Rust (AD) {:.1} us, \
-             ratio {:.2}",
-            e * 1e6,
-            r * 1e6,
-            e / r
+            "seed MPC {label}, 300 interleaved: equations best {:.1} us / median {:.1} us, \
+             Rust (AD) best {:.1} us / median {:.1} us, ratio best {:.2} / median {:.2}",
+            best(e) * 1e6,
+            median(e) * 1e6,
+            best(r) * 1e6,
+            median(r) * 1e6,
+            best(e) / best(r),
+            median(e) / median(r)
         );
     }
 }

@@ -175,7 +175,7 @@ fn tracking(case: &Case) -> TrackingOcp<Unicycle, 3, 2> {
     ocp.initial_state = case.x0.unwrap();
     ocp.state_bounds = bounds(&case.state_lower, &case.state_upper);
     ocp.control_bounds = bounds(&case.control_lower, &case.control_upper);
-    ocp.obstacles = case.obstacles.clone();
+    ocp.set_obstacles(&case.obstacles).unwrap();
     ocp
 }
 

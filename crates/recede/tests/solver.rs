@@ -451,7 +451,7 @@ fn elastic_path_constraints_recover_from_a_start_inside_an_obstacle() {
         y: 0.5,
         clearance: 0.3,
     };
-    ocp.obstacles = vec![obstacle];
+    ocp.set_obstacles(&[obstacle]).unwrap();
     ocp.initial_state = [0.6709594608282072, 0.2574099228789783, 0.7894464129774083];
     assert!(obstacle.distance(ocp.initial_state[0], ocp.initial_state[1]) < 0.0);
 

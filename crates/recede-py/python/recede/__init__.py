@@ -11,6 +11,7 @@ True
 """
 
 from ._recede import (
+    Mhe,
     Mpc,
     Run,
     RunError,
@@ -22,6 +23,7 @@ from ._recede import (
 )
 
 __all__ = [
+    "Mhe",
     "Mpc",
     "Run",
     "RunError",

@@ -11,7 +11,8 @@ use nalgebra::SMatrix;
 /// weights are diagonal; the residual of an angle state is wrapped to (-pi, pi].
 /// Everything that changes between solves (first state, reference) is a public field or a
 /// setter and is updated in place. The references are sized by the horizon, so they are
-/// changed only through setters that check their length.
+/// changed only through setters that check their length; the obstacles are checked by
+/// theirs ([`TrackingOcp::set_obstacles`]).
 #[derive(Debug, Clone)]
 pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
     /// The discretised model.
@@ -34,7 +35,7 @@ pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
     pub control_bounds: Bounds<NU>,
     /// Round obstacles on the first two state components, enforced at every stage after
     /// the (fixed) first one.
-    pub obstacles: Vec<CircleObstacle>,
+    obstacles: Vec<CircleObstacle>,
     angles: [bool; NX],
 }
 
@@ -120,6 +121,37 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> TrackingOcp<M, NX, N
         if k < n {
             self.control_ref[k] = u;
         }
+        Ok(())
+    }
+
+    /// The round obstacles (see [`TrackingOcp::set_obstacles`]).
+    pub fn obstacles(&self) -> &[CircleObstacle] {
+        &self.obstacles
+    }
+
+    /// Replaces the round obstacles on the first two state components, enforced at every
+    /// stage after the (fixed) first one: each centre finite, each clearance finite and
+    /// positive. The number of obstacles is the number of path constraints, so set them
+    /// before the solver is sized for the problem ([`crate::mpc::Mpc::new`]).
+    pub fn set_obstacles(&mut self, obstacles: &[CircleObstacle]) -> Result<(), ProblemDataError> {
+        for (index, o) in obstacles.iter().enumerate() {
+            let invalid = |value: f64, reason: &'static str| ProblemDataError::Invalid {
+                name: "obstacles",
+                index,
+                value,
+                reason,
+            };
+            if let Some(&value) = [o.x, o.y].iter().find(|v| !v.is_finite()) {
+                return Err(invalid(value, "centre must be finite"));
+            }
+            if !(o.clearance.is_finite() && o.clearance > 0.0) {
+                return Err(invalid(
+                    o.clearance,
+                    "clearance must be finite and positive",
+                ));
+            }
+        }
+        self.obstacles = obstacles.to_vec();
         Ok(())
     }
 

@@ -2,7 +2,8 @@
 //! the estimator, assembled into a [`ClosedLoop`] and handed out as a [`Simulation`].
 //!
 //! The model kind is dispatched on once, here, to a loop monomorphised for its dimensions;
-//! adding a model is its file plus one line in [`build`] and [`build_planner`].
+//! adding a model is its file plus one line in `with_model!` (code elsewhere reaches the
+//! models through [`visit_model`]).
 
 use super::equations::with_dims;
 use super::{EstimatorKind, ModelConfig, Scenario, SensorConfig, Startup};
@@ -14,11 +15,11 @@ use crate::model::{
     Bicycle, Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite,
     Unicycle, UnicycleDynamic,
 };
-use crate::mpc::{Mpc, RecedingProblem, TrackingMpc};
+use crate::mpc::{Mpc, TrackingMpc};
 use crate::noise::NoiseSource;
 use crate::ocp::{Bounds, TrackingOcp};
 use crate::sim::{ClosedLoop, LoopConfig, LoopSettings, RunRecord, SimError, Simulation};
-use crate::solver::{SettingsError, SolveInfo, SolverSettings};
+use crate::solver::{SettingsError, SolverSettings};
 
 /// Calls `$body` with `$model` bound to the scenario's model, `$nx` and `$nu` to its
 /// dimensions: the one place that lists the models (one line each). An equation model is
@@ -158,7 +159,7 @@ fn bounds<const N: usize>(lower: &[f64], upper: &[f64]) -> Bounds<N> {
 }
 
 /// The reference of `scenario` as a function of time (no allocation per call).
-fn reference<const NX: usize, const NU: usize>(
+pub(super) fn reference<const NX: usize, const NU: usize>(
     scenario: &Scenario,
 ) -> impl Fn(f64) -> ([f64; NX], [f64; NU]) + Send + 'static {
     let goal: [f64; NX] = arr(&scenario.goal);
@@ -195,7 +196,11 @@ where
     ocp.terminal_weight = arr(&m.terminal_weight);
     ocp.state_bounds = bounds(&m.state_lower, &m.state_upper);
     ocp.control_bounds = bounds(&m.control_lower, &m.control_upper);
-    ocp.obstacles = s.obstacle_constraints();
+    ocp.set_obstacles(&s.obstacle_constraints())
+        .map_err(|e| SettingsError {
+            field: "obstacles",
+            reason: e.to_string(),
+        })?;
     let r = reference::<NX, NU>(s);
     for k in 0..=m.horizon {
         let (x, u) = r(k as f64 * s.dt);
@@ -296,52 +301,5 @@ where
                 0
             },
         },
-    })
-}
-
-/// One MPC plan, sized at run time.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Plan {
-    /// The control to apply now.
-    pub control: Vec<f64>,
-    /// The solve.
-    pub info: SolveInfo,
-    /// Whether `control` is a fallback instead of this solve's result.
-    pub fallback: bool,
-    /// The `N + 1` planned states.
-    pub states: Vec<Vec<f64>>,
-    /// The `N` planned controls.
-    pub controls: Vec<Vec<f64>>,
-}
-
-/// A scenario's MPC behind a run-time-sized interface (what `recede plan` solves).
-pub trait Planner: Send {
-    /// Plans from the state `x` (one entry per model state), with the reference at time 0.
-    fn plan(&mut self, x: &[f64]) -> Plan;
-}
-
-impl<P, const NX: usize, const NU: usize> Planner for Mpc<P, NX, NU>
-where
-    P: RecedingProblem<NX, NU> + Send,
-{
-    fn plan(&mut self, x: &[f64]) -> Plan {
-        let step = self.step(arr(x));
-        Plan {
-            control: step.control.to_vec(),
-            info: step.info,
-            fallback: step.fallback,
-            states: self.predicted_states().iter().map(|v| v.to_vec()).collect(),
-            controls: self.planned_controls().iter().map(|v| v.to_vec()).collect(),
-        }
-    }
-}
-
-/// The MPC of `scenario`, for one plan.
-pub fn build_planner(
-    scenario: &Scenario,
-    settings: SolverSettings,
-) -> Result<Box<dyn Planner>, SettingsError> {
-    with_model!(&scenario.model, model, NX, NU => {
-        Ok(Box::new(mpc::<_, NX, NU>(model, scenario, settings)?))
     })
 }

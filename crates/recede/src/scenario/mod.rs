@@ -27,9 +27,10 @@ mod components;
 mod equations;
 mod error;
 mod presets;
+mod stepper;
 mod validate;
 
-pub use build::{build, build_planner, run, Plan, Planner};
+pub use build::{build, run};
 pub use components::{ModelConfig, ModelInfo, SensorConfig};
 pub use equations::{
     EquationModelConfig, EquationSensorConfig, PoseConfig, MAX_EQUATION_CONTROLS,
@@ -37,6 +38,9 @@ pub use equations::{
 };
 pub use error::ScenarioError;
 pub use presets::{builtin_names, builtin_toml, DEFAULT_SCENARIO};
+pub use stepper::{
+    build_estimator, build_planner, EstimateStep, Plan, Planner, StepEstimator, StepInputError,
+};
 pub use validate::{MAX_HORIZON, MAX_STEPS};
 
 use crate::model::Integrator;
