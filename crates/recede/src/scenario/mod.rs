@@ -28,10 +28,11 @@ mod components;
 mod equations;
 mod error;
 mod presets;
+mod stepper;
 mod validate;
 
 pub use arrival::{arrival_cost, ArrivalKind};
-pub use build::{build, build_planner, run, Plan, Planner};
+pub use build::{build, run};
 pub use components::{ModelConfig, ModelInfo, SensorConfig};
 pub use equations::{
     EquationModelConfig, EquationSensorConfig, PoseConfig, MAX_EQUATION_CONTROLS,
@@ -39,6 +40,9 @@ pub use equations::{
 };
 pub use error::ScenarioError;
 pub use presets::{builtin_names, builtin_toml, DEFAULT_SCENARIO};
+pub use stepper::{
+    build_estimator, build_planner, EstimateStep, Plan, Planner, StepEstimator, StepInputError,
+};
 pub use validate::{MAX_HORIZON, MAX_STEPS};
 
 use crate::model::Integrator;
