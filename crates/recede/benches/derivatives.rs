@@ -91,7 +91,10 @@ fn derivatives(c: &mut Criterion) {
     group.bench_function("whole-step AD", |b| {
         b.iter(|| whole_step_ad(black_box(&d), black_box(&x), black_box(&u), black_box(&w)))
     });
-    group.bench_function("tape + stage propagation", |b| {
+    group.bench_function("recorded per point", |b| {
+        b.iter(|| d.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.bench_function("replayed program", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
     });
     group.finish();
@@ -111,11 +114,12 @@ fn derivatives(c: &mut Criterion) {
                 )
             })
         });
-        if integrator == Integrator::Rk4 {
-            group.bench_function("tape + stage propagation", |b| {
-                b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
-            });
-        }
+        group.bench_function("recorded per point", |b| {
+            b.iter(|| plain.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
+        });
+        group.bench_function("replayed program", |b| {
+            b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+        });
         group.bench_function("hand-written", |b| {
             b.iter(|| own.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
         });

@@ -1,5 +1,6 @@
-//! The derivatives of a discrete step for models without hand-written derivatives (the
-//! RK4 rule on the operation tape, propagated through the stages) against dual numbers
+//! The derivatives of a discrete step for models without hand-written derivatives (both
+//! rules, the right-hand side's recorded program replayed at the stage points and
+//! propagated through the stages) against dual numbers
 //! through the whole step and against finite differences; and the hand-written unicycle
 //! through the same RK4 propagation against its automatic twin.
 
@@ -92,15 +93,34 @@ fn joint<const NX: usize, const NU: usize, const NZ: usize>(
     (jac, h)
 }
 
-fn check_against_duals<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
+/// [`check_rule`] for both rules.
+fn check_against_duals<
+    M: Dynamics<NX, NU> + Copy,
+    const NX: usize,
+    const NU: usize,
+    const NZ: usize,
+>(
     model: M,
     dt: f64,
     x: [f64; NX],
     u: [f64; NU],
     w: [f64; NX],
 ) {
-    let d = Discretized::new(model, dt, Integrator::Rk4);
-    let s = d.step_derivatives(&x, &u, &w).expect("RK4 derivatives");
+    for integrator in [Integrator::Rk4, Integrator::Euler] {
+        check_rule::<M, NX, NU, NZ>(model, dt, integrator, x, u, w);
+    }
+}
+
+fn check_rule<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
+    model: M,
+    dt: f64,
+    integrator: Integrator,
+    x: [f64; NX],
+    u: [f64; NU],
+    w: [f64; NX],
+) {
+    let d = Discretized::new(model, dt, integrator);
+    let s = d.step_derivatives(&x, &u, &w).expect("step derivatives");
     let (f, jac_ref, h_ref) = dual_reference::<M, NX, NU, NZ>(&d, &x, &u, &w);
     let (jac, h) = joint::<NX, NU, NZ>(&s);
     let scale = 1.0 + h_ref.amax();
@@ -223,13 +243,14 @@ fn hand_written_rk4_propagation_matches_the_tape() {
 }
 
 #[test]
-fn euler_without_hand_written_derivatives_is_left_to_the_solver() {
-    let d = Discretized::new(PlainUnicycle, 0.1, Integrator::Euler);
-    assert!(d
-        .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3])
-        .is_none());
-    let d = Discretized::new(Unicycle, 0.1, Integrator::Euler);
-    assert!(d
-        .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3])
-        .is_some());
+fn euler_has_step_derivatives_with_or_without_hand_written_ones() {
+    for d in [
+        Discretized::new(PlainUnicycle, 0.1, Integrator::Euler)
+            .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3]),
+        Discretized::new(Unicycle, 0.1, Integrator::Euler)
+            .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3]),
+    ] {
+        let d = d.expect("Euler derivatives");
+        assert!((d.b[(0, 0)] - 0.1).abs() < 1e-15);
+    }
 }

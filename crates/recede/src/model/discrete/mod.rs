@@ -1,3 +1,5 @@
+mod ops;
+mod replay;
 mod scalar_impl;
 mod sensitivity;
 mod tape;
@@ -59,12 +61,13 @@ impl<M> Discretized<M> {
     /// The exact derivatives of the discrete map at `(x, u)`: `F`, its Jacobians and the
     /// `w`-weighted Hessian `sum_i w_i d2 F_i`, for either rule and any model.
     ///
-    /// With the model's [`Dynamics::rhs_derivatives`], for either rule. Without them, for
-    /// RK4: the right-hand side is recorded on an operation tape at each stage point and
-    /// its derivatives are propagated through the stages in `f64` (about 1.5x faster than
-    /// dual numbers through the whole step on the cart pendulum). `None` for the Euler
-    /// rule without hand-written derivatives and for models with more than 32 states and
-    /// controls together: the solver then differentiates [`Discretized::step`] whole.
+    /// With the model's [`Dynamics::rhs_derivatives`] when it has them. Without them, the
+    /// right-hand side is recorded once per model (and thread) as a program of elementary
+    /// operations and replayed in `f64` at each stage point; its derivatives are
+    /// propagated through the stages. Every replay is checked against a plain evaluation
+    /// of the model, and recorded afresh where the model takes another branch. `None` for
+    /// models with more than 32 states and controls together: the solver then
+    /// differentiates [`Discretized::step`] whole.
     pub fn step_derivatives<const NX: usize, const NU: usize>(
         &self,
         x: &[f64; NX],
@@ -95,9 +98,32 @@ impl<M> Discretized<M> {
         if NX + NU > tape::MAX_INPUTS {
             return None;
         }
-        if self.integrator == Integrator::Euler {
-            // One evaluation: dual numbers through the step are as fast (measured in
-            // benches/derivatives.rs), so the solver keeps its own path.
+        let mut z = [0.0; tape::MAX_INPUTS];
+        z[..NX].copy_from_slice(x);
+        z[NX..NX + NU].copy_from_slice(u);
+        let integrator = self.integrator;
+        let replayed = replay::with_program(&self.model, &z[..NX + NU], |p| match integrator {
+            Integrator::Euler => sensitivity::euler(p, t, x, u, w),
+            Integrator::Rk4 => sensitivity::rk4(p, t, x, u, w),
+        });
+        replayed.or_else(|| self.step_derivatives_recorded(x, u, w))
+    }
+
+    /// [`Discretized::step_derivatives`] for a model without hand-written derivatives, with
+    /// the right-hand side recorded afresh at every stage point instead of replayed: the
+    /// fallback when the thread's program cache is in use, and the reference that tests
+    /// and benchmarks compare the replay with. `None` above 32 states and controls.
+    #[doc(hidden)]
+    pub fn step_derivatives_recorded<const NX: usize, const NU: usize>(
+        &self,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        w: &[f64; NX],
+    ) -> Option<StepDerivatives<NX, NU>>
+    where
+        M: Dynamics<NX, NU>,
+    {
+        if NX + NU > tape::MAX_INPUTS {
             return None;
         }
         tape::clear();
@@ -105,7 +131,10 @@ impl<M> Discretized<M> {
             model: &self.model,
             segments: [None; 4],
         };
-        Some(sensitivity::rk4(&mut p, t, x, u, w))
+        Some(match self.integrator {
+            Integrator::Euler => sensitivity::euler(&mut p, self.dt, x, u, w),
+            Integrator::Rk4 => sensitivity::rk4(&mut p, self.dt, x, u, w),
+        })
     }
 
     /// The discrete map `F(x, u)` over one sample.

@@ -1,14 +1,14 @@
-//! The number-type boilerplate of the tape: every operator and
-//! function of [`num_dual::DualNum`] expressed through two primitives of the type,
+//! The number-type boilerplate of the tapes: every operator and
+//! function of [`num_dual::DualNum`] expressed through three primitives of the type,
 //!
 //! - `constant(v)`: a number without derivative;
-//! - `unary(v, d1, d2)`: `phi(self)` with value `v` and local derivatives `d1`, `d2`;
-//! - `binary(o, v, da, db, daa, dab, dbb)`: `phi(self, o)` likewise;
+//! - `un(op)`: the elementary function `op` ([`super::ops::Unary`]) of `self`;
+//! - `bin(op, o)`: the elementary function `op` ([`super::ops::Binary`]) of `self` and `o`;
 //!
-//! and a field `v`, the value.
+//! and a field `v`, the value. The invoking module imports `Unary` and `Binary`.
 
 /// Implements the arithmetic, comparison and `DualNum` traits for `$($t)*` (generic
-/// parameters `$g`) from its `constant`, `unary` and `binary` primitives.
+/// parameters `$g`) from its `constant`, `un` and `bin` primitives.
 macro_rules! scalar_impls {
     ([$($g:tt)*] [$($t:tt)*]) => {
 
@@ -16,44 +16,42 @@ impl<$($g)*> Add for $($t)* {
     type Output = Self;
     #[inline]
     fn add(self, o: Self) -> Self {
-        self.binary(o, self.v + o.v, 1.0, 1.0, 0.0, 0.0, 0.0)
+        self.bin(Binary::Add, o)
     }
 }
 impl<$($g)*> Sub for $($t)* {
     type Output = Self;
     #[inline]
     fn sub(self, o: Self) -> Self {
-        self.binary(o, self.v - o.v, 1.0, -1.0, 0.0, 0.0, 0.0)
+        self.bin(Binary::Sub, o)
     }
 }
 impl<$($g)*> Mul for $($t)* {
     type Output = Self;
     #[inline]
     fn mul(self, o: Self) -> Self {
-        self.binary(o, self.v * o.v, o.v, self.v, 0.0, 1.0, 0.0)
+        self.bin(Binary::Mul, o)
     }
 }
 impl<$($g)*> Div for $($t)* {
     type Output = Self;
     #[inline]
     fn div(self, o: Self) -> Self {
-        let inv = 1.0 / o.v;
-        let q = self.v * inv;
-        self.binary(o, q, inv, -q * inv, 0.0, -inv * inv, 2.0 * q * inv * inv)
+        self.bin(Binary::Div, o)
     }
 }
 impl<$($g)*> Rem for $($t)* {
     type Output = Self;
     #[inline]
     fn rem(self, o: Self) -> Self {
-        self.binary(o, self.v % o.v, 1.0, -(self.v / o.v).trunc(), 0.0, 0.0, 0.0)
+        self.bin(Binary::Rem, o)
     }
 }
 impl<$($g)*> Neg for $($t)* {
     type Output = Self;
     #[inline]
     fn neg(self) -> Self {
-        self.unary(-self.v, -1.0, 0.0)
+        self.un(Unary::Neg)
     }
 }
 
@@ -195,8 +193,7 @@ impl<$($g)*> Num for $($t)* {
 }
 impl<$($g)*> Signed for $($t)* {
     fn abs(&self) -> Self {
-        let s = if self.v < 0.0 { -1.0 } else { 1.0 };
-        self.unary(self.v.abs(), s, 0.0)
+        self.un(Unary::Abs)
     }
     fn abs_sub(&self, o: &Self) -> Self {
         if self.v <= o.v {
@@ -276,59 +273,23 @@ impl<$($g)*> DualNum for $($t)* {
         self * *factor
     }
     fn recip(&self) -> Self {
-        let r = 1.0 / self.v;
-        self.unary(r, -r * r, 2.0 * r * r * r)
+        self.un(Unary::Recip)
     }
     fn powi(&self, n: i32) -> Self {
         match n {
             0 => Self::constant(1.0),
             1 => *self,
-            _ => {
-                let p2 = self.v.powi(n - 2);
-                let p1 = p2 * self.v;
-                let nf = n as f64;
-                self.unary(p1 * self.v, nf * p1, nf * (nf - 1.0) * p2)
-            }
+            _ => self.un(Unary::Powi(n)),
         }
     }
     fn powf(&self, n: f64) -> Self {
         if n == 0.0 {
             return Self::constant(1.0);
         }
-        let p2 = self.v.powf(n - 2.0);
-        let p1 = p2 * self.v;
-        self.unary(p1 * self.v, n * p1, n * (n - 1.0) * p2)
-    }
-    fn sqrt(&self) -> Self {
-        let s = self.v.sqrt();
-        let d1 = 0.5 / s;
-        self.unary(s, d1, -0.5 * d1 / self.v)
-    }
-    fn cbrt(&self) -> Self {
-        let c = self.v.cbrt();
-        let d1 = c / (3.0 * self.v);
-        self.unary(c, d1, -2.0 * d1 / (3.0 * self.v))
-    }
-    fn exp(&self) -> Self {
-        let e = self.v.exp();
-        self.unary(e, e, e)
-    }
-    fn exp2(&self) -> Self {
-        let e = self.v.exp2();
-        let l = std::f64::consts::LN_2;
-        self.unary(e, e * l, e * l * l)
-    }
-    fn exp_m1(&self) -> Self {
-        let e = self.v.exp();
-        self.unary(self.v.exp_m1(), e, e)
-    }
-    fn ln(&self) -> Self {
-        let r = 1.0 / self.v;
-        self.unary(self.v.ln(), r, -r * r)
+        self.un(Unary::Powf(n))
     }
     fn log(&self, base: f64) -> Self {
-        let r = 1.0 / (self.v * base.ln());
-        self.unary(self.v.log(base), r, -r / self.v)
+        self.un(Unary::Log(base))
     }
     fn log2(&self) -> Self {
         self.log(2.0)
@@ -336,82 +297,68 @@ impl<$($g)*> DualNum for $($t)* {
     fn log10(&self) -> Self {
         self.log(10.0)
     }
-    fn ln_1p(&self) -> Self {
-        let r = 1.0 / (1.0 + self.v);
-        self.unary(self.v.ln_1p(), r, -r * r)
-    }
-    fn sin(&self) -> Self {
-        let (s, c) = self.v.sin_cos();
-        self.unary(s, c, -s)
-    }
-    fn cos(&self) -> Self {
-        let (s, c) = self.v.sin_cos();
-        self.unary(c, -s, -c)
-    }
-    fn tan(&self) -> Self {
-        let t = self.v.tan();
-        let d1 = 1.0 + t * t;
-        self.unary(t, d1, 2.0 * t * d1)
-    }
     fn sin_cos(&self) -> (Self, Self) {
-        let (s, c) = self.v.sin_cos();
-        (self.unary(s, c, -s), self.unary(c, -s, -c))
-    }
-    fn asin(&self) -> Self {
-        let r = 1.0 / (1.0 - self.v * self.v);
-        let d1 = r.sqrt();
-        self.unary(self.v.asin(), d1, self.v * d1 * r)
-    }
-    fn acos(&self) -> Self {
-        let r = 1.0 / (1.0 - self.v * self.v);
-        let d1 = r.sqrt();
-        self.unary(self.v.acos(), -d1, -self.v * d1 * r)
-    }
-    fn atan(&self) -> Self {
-        let r = 1.0 / (1.0 + self.v * self.v);
-        self.unary(self.v.atan(), r, -2.0 * self.v * r * r)
+        (self.un(Unary::Sin), self.un(Unary::Cos))
     }
     fn atan2(&self, o: Self) -> Self {
-        // atan2(y, x): d/dy = x / r2, d/dx = -y / r2.
-        let (y, x) = (self.v, o.v);
-        let r2 = x * x + y * y;
-        let r4 = r2 * r2;
-        self.binary(
-            o,
-            y.atan2(x),
-            x / r2,
-            -y / r2,
-            -2.0 * x * y / r4,
-            (y * y - x * x) / r4,
-            2.0 * x * y / r4,
-        )
+        self.bin(Binary::Atan2, o)
+    }
+    fn sqrt(&self) -> Self {
+        self.un(Unary::Sqrt)
+    }
+    fn cbrt(&self) -> Self {
+        self.un(Unary::Cbrt)
+    }
+    fn exp(&self) -> Self {
+        self.un(Unary::Exp)
+    }
+    fn exp2(&self) -> Self {
+        self.un(Unary::Exp2)
+    }
+    fn exp_m1(&self) -> Self {
+        self.un(Unary::ExpM1)
+    }
+    fn ln(&self) -> Self {
+        self.un(Unary::Ln)
+    }
+    fn ln_1p(&self) -> Self {
+        self.un(Unary::Ln1p)
+    }
+    fn sin(&self) -> Self {
+        self.un(Unary::Sin)
+    }
+    fn cos(&self) -> Self {
+        self.un(Unary::Cos)
+    }
+    fn tan(&self) -> Self {
+        self.un(Unary::Tan)
+    }
+    fn asin(&self) -> Self {
+        self.un(Unary::Asin)
+    }
+    fn acos(&self) -> Self {
+        self.un(Unary::Acos)
+    }
+    fn atan(&self) -> Self {
+        self.un(Unary::Atan)
     }
     fn sinh(&self) -> Self {
-        let (s, c) = (self.v.sinh(), self.v.cosh());
-        self.unary(s, c, s)
+        self.un(Unary::Sinh)
     }
     fn cosh(&self) -> Self {
-        let (s, c) = (self.v.sinh(), self.v.cosh());
-        self.unary(c, s, c)
+        self.un(Unary::Cosh)
     }
     fn tanh(&self) -> Self {
-        let t = self.v.tanh();
-        let d1 = 1.0 - t * t;
-        self.unary(t, d1, -2.0 * t * d1)
+        self.un(Unary::Tanh)
     }
     fn asinh(&self) -> Self {
-        let r = 1.0 / (self.v * self.v + 1.0);
-        let d1 = r.sqrt();
-        self.unary(self.v.asinh(), d1, -self.v * d1 * r)
+        self.un(Unary::Asinh)
     }
     fn acosh(&self) -> Self {
-        let r = 1.0 / (self.v * self.v - 1.0);
-        let d1 = r.sqrt();
-        self.unary(self.v.acosh(), d1, -self.v * d1 * r)
+        self.un(Unary::Acosh)
     }
     fn atanh(&self) -> Self {
-        let r = 1.0 / (1.0 - self.v * self.v);
-        self.unary(self.v.atanh(), r, 2.0 * self.v * r * r)
+        self.un(Unary::Atanh)
     }
     fn sph_j0(&self) -> Self {
         self.sin() / *self

@@ -12,8 +12,9 @@
 //!   operation of the rule is linear.
 //!
 //! At each point the right-hand side's derivatives come from the model's hand-written
-//! [`Dynamics::rhs_derivatives`] when it has them, or else from a recording of the
-//! right-hand side on an operation tape ([`super::tape`]).
+//! [`Dynamics::rhs_derivatives`] when it has them, or else from the model's program
+//! recorded once and replayed ([`super::replay`]), or from a recording of the right-hand
+//! side at that point on an operation tape ([`super::tape`]).
 
 use super::tape::{self, Segment, Taped, MAX_INPUTS};
 use super::StepDerivatives;
@@ -142,6 +143,27 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> PointDerivatives<NX,
             ux: SMatrix::from_fn(|i, j| h[(NX + i) * n + j]),
             uu: SMatrix::from_fn(|i, j| h[(NX + i) * n + NX + j]),
         })
+    }
+}
+
+/// Explicit Euler, `F = x + dt f(x, u)`, from the right-hand side's derivatives at `(x, u)`.
+pub(super) fn euler<P: PointDerivatives<NX, NU>, const NX: usize, const NU: usize>(
+    p: &mut P,
+    dt: f64,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    w: &[f64; NX],
+) -> StepDerivatives<NX, NU> {
+    let (k, fx, fu) = p.first(0, x, u);
+    let mu = SVector::<f64, NX>::from(*w) * dt;
+    let h = p.hessian(0, &mu.into());
+    StepDerivatives {
+        f: SVector::from(*x) + k * dt,
+        a: SMatrix::identity() + fx * dt,
+        b: fu * dt,
+        hxx: h.xx,
+        hux: h.ux,
+        huu: h.uu,
     }
 }
 

@@ -12,6 +12,7 @@
 //! The point is recorded afresh at every evaluation, so models that branch on values
 //! (comparisons, `abs`, `max`) are differentiated correctly on the branch taken.
 
+use super::ops::{self, Binary, Unary};
 use num_dual::{DualNum, DualStruct, Mappable};
 use num_traits::{FromPrimitive, Inv, Num, One, Signed, Zero};
 use std::cell::RefCell;
@@ -25,18 +26,18 @@ use std::ops::{
 pub(super) const MAX_INPUTS: usize = 32;
 
 /// No node: a constant.
-const NONE: u32 = u32::MAX;
+pub(super) const NONE: u32 = u32::MAX;
 
 /// One elementary operation `v = phi(a, b)` (or `phi(a)`, `b = NONE`).
 #[derive(Debug, Clone, Copy)]
-struct Node {
-    a: u32,
-    b: u32,
-    da: f64,
-    db: f64,
-    daa: f64,
-    dab: f64,
-    dbb: f64,
+pub(super) struct Node {
+    pub(super) a: u32,
+    pub(super) b: u32,
+    pub(super) da: f64,
+    pub(super) db: f64,
+    pub(super) daa: f64,
+    pub(super) dab: f64,
+    pub(super) dbb: f64,
 }
 
 /// The record and the sweeps' scratch space (one per thread, reused).
@@ -81,6 +82,20 @@ impl Taped {
             id
         });
         Self { v, id }
+    }
+
+    /// The elementary function `op` of `self`.
+    #[inline]
+    fn un(self, op: Unary) -> Self {
+        let (v, d1, d2) = ops::unary(op, self.v);
+        self.unary(v, d1, d2)
+    }
+
+    /// The elementary function `op` of `self` and `o`.
+    #[inline]
+    fn bin(self, op: Binary, o: Self) -> Self {
+        let (v, [da, db, daa, dab, dbb]) = ops::binary(op, self.v, o.v);
+        self.binary(o, v, da, db, daa, dab, dbb)
     }
 
     /// `phi(self)` with value `v`, first and second derivatives `d1`, `d2`.
@@ -233,11 +248,11 @@ pub(super) fn weighted_hessian<const NY: usize, R>(
     })
 }
 
-use super::scalar_impl::with_width;
+pub(super) use super::scalar_impl::with_width;
 
 /// `v` as rows of `N` (the tail shorter than a row is left out; `N >= 1`).
 #[inline]
-fn rows<const N: usize>(v: &[f64]) -> &[[f64; N]] {
+pub(super) fn rows<const N: usize>(v: &[f64]) -> &[[f64; N]] {
     // SAFETY: `[f64; N]` has the size of `N` `f64`s and their alignment, and the length
     // keeps the view inside `v` (what `slice::as_chunks` does from Rust 1.88).
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<[f64; N]>(), v.len() / N) }
@@ -245,14 +260,14 @@ fn rows<const N: usize>(v: &[f64]) -> &[[f64; N]] {
 
 /// The mutable [`rows`].
 #[inline]
-fn rows_mut<const N: usize>(v: &mut [f64]) -> &mut [[f64; N]] {
+pub(super) fn rows_mut<const N: usize>(v: &mut [f64]) -> &mut [[f64; N]] {
     // SAFETY: as in `rows`; the borrow of `v` is moved into the view.
     unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<[f64; N]>(), v.len() / N) }
 }
 
 /// The tangent sweep over `nodes` (the tape from `offset`): input nodes get unit vectors.
 #[inline]
-fn forward<const N: usize>(nodes: &[Node], offset: usize, rows: &mut [[f64; N]]) {
+pub(super) fn forward<const N: usize>(nodes: &[Node], offset: usize, rows: &mut [[f64; N]]) {
     for (k, node) in nodes.iter().enumerate() {
         let k = k + offset;
         let g = if node.a == NONE {
@@ -274,7 +289,7 @@ fn forward<const N: usize>(nodes: &[Node], offset: usize, rows: &mut [[f64; N]])
 /// carries its adjoint and the gradient of that adjoint, and the input nodes end with the
 /// Hessian's rows. One vector update per argument, whatever the local second derivatives.
 #[inline]
-fn reverse<const N: usize>(
+pub(super) fn reverse<const N: usize>(
     nodes: &[Node],
     offset: usize,
     rows: &[[f64; N]],
