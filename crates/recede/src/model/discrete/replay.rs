@@ -16,7 +16,7 @@
 use super::ops::{self, Binary, Unary};
 use super::scalar_impl::scalar_impls;
 use super::sensitivity::{Blocks, PointDerivatives};
-use super::tape::{forward, reverse, rows, rows_mut, with_width, Node, MAX_INPUTS, NONE};
+use super::tape::{reverse, rows, rows_mut, with_width, Node, MAX_INPUTS, NONE};
 use crate::model::Dynamics;
 use nalgebra::{SMatrix, SVector};
 use num_dual::{DualNum, DualStruct, Mappable};
@@ -96,6 +96,11 @@ impl Rec {
             (false, false) => Self::push(Instr::Binary(op, self.id, o.id), v),
         }
     }
+
+    #[inline]
+    fn sin_cos_pair(self) -> (Self, Self) {
+        (self.un(Unary::Sin), self.un(Unary::Cos))
+    }
 }
 
 scalar_impls!([][Rec]);
@@ -121,6 +126,13 @@ impl Val {
     fn bin(self, op: Binary, o: Self) -> Self {
         Self::constant(ops::binary(op, self.v, o.v).0)
     }
+
+    #[inline]
+    fn sin_cos_pair(self) -> (Self, Self) {
+        // The values of `ops::unary` for `Sin` and `Cos`, from one evaluation.
+        let (s, c) = self.v.sin_cos();
+        (Self::constant(s), Self::constant(c))
+    }
 }
 
 scalar_impls!([][Val]);
@@ -129,13 +141,20 @@ scalar_impls!([][Val]);
 #[derive(Debug, Default)]
 struct Slot {
     nodes: Vec<Node>,
-    /// `inputs` entries per node.
+    /// `width` entries per node.
     tangents: Vec<f64>,
-    /// The output nodes of the program this slot was swept with.
+    /// The output nodes and input columns of the program this slot was swept with.
     outputs: Vec<u32>,
+    cols: Vec<u32>,
+    width: usize,
 }
 
 /// A recorded right-hand side and the scratch space of its replays.
+///
+/// Only the active inputs, those that some operation takes as an argument, get a
+/// direction in the sweeps: an input that enters no operation (a state whose derivative
+/// is another state, a position that the dynamics do not depend on) has a constant
+/// derivative and no curvature. The sweeps are `width` wide instead of `inputs`.
 #[derive(Debug, Default)]
 struct Program {
     instrs: Vec<Instr>,
@@ -143,9 +162,13 @@ struct Program {
     /// Output nodes (`NONE`: a constant output, its value in `constants`).
     outputs: Vec<u32>,
     constants: Vec<f64>,
+    /// The sweep column of each input (`NONE`: inactive).
+    cols: Vec<u32>,
+    width: usize,
     values: Vec<f64>,
     slots: [Slot; SLOTS],
     adjoints: Vec<f64>,
+    /// The adjoints' tangents; the first `inputs` rows end as the Hessian's rows.
     dadj: Vec<f64>,
 }
 
@@ -193,10 +216,33 @@ impl Program {
         self.outputs.extend(outputs.iter().map(|o| o.id));
         self.constants.clear();
         self.constants.extend(outputs.iter().map(|o| o.v));
+        self.cols.clear();
+        self.cols.resize(n, NONE);
+        let n32 = n as u32;
+        for ins in &self.instrs {
+            let (a, b) = match *ins {
+                Instr::Input => (NONE, NONE),
+                Instr::Unary(_, a) | Instr::ConstFirst(_, _, a) | Instr::ConstSecond(_, a, _) => {
+                    (a, NONE)
+                }
+                Instr::Binary(_, a, b) => (a, b),
+            };
+            for arg in [a, b] {
+                if arg < n32 {
+                    self.cols[arg as usize] = 0;
+                }
+            }
+        }
+        let mut width = 0;
+        for c in self.cols.iter_mut().filter(|c| **c != NONE) {
+            *c = width;
+            width += 1;
+        }
+        self.width = width as usize;
         let len = self.instrs.len();
         self.values.resize(len, 0.0);
         self.adjoints.resize(len, 0.0);
-        self.dadj.resize(len * n, 0.0);
+        self.dadj.resize(len * self.width, 0.0);
     }
 
     /// Replays the program at `z` into `slot`: values, local partials and tangents. The
@@ -208,16 +254,32 @@ impl Program {
         f: &mut [f64],
         mut jac: impl FnMut(usize, &[f64]),
     ) {
-        let n = self.inputs;
+        let (n, w) = (self.inputs, self.width);
         let len = self.instrs.len();
         let s = &mut self.slots[slot];
         s.nodes.resize(len, LEAF);
-        s.tangents.resize(len * n, 0.0);
+        s.tangents.resize(len * w, 0.0);
         s.outputs.clone_from(&self.outputs);
+        s.cols.clone_from(&self.cols);
+        s.width = w;
         let values = &mut self.values[..len];
+        // The last sine or cosine: its argument's node, sine and cosine.
+        let mut trig = (NONE, 0.0, 0.0);
         for (k, (ins, node)) in self.instrs.iter().zip(s.nodes.iter_mut()).enumerate() {
             let (v, local) = match *ins {
                 Instr::Input => (z[k], LEAF),
+                Instr::Unary(op @ (Unary::Sin | Unary::Cos), a) => {
+                    if trig.0 != a {
+                        let (sn, cs) = values[a as usize].sin_cos();
+                        trig = (a, sn, cs);
+                    }
+                    let (_, sn, cs) = trig;
+                    if op == Unary::Sin {
+                        (sn, unary_node(a, cs, -sn))
+                    } else {
+                        (cs, unary_node(a, -sn, -cs))
+                    }
+                }
                 Instr::Unary(op, a) => {
                     let (v, d1, d2) = ops::unary(op, values[a as usize]);
                     (v, unary_node(a, d1, d2))
@@ -248,48 +310,96 @@ impl Program {
             values[k] = v;
             *node = local;
         }
-        let tangents = &mut s.tangents[..len * n];
-        with_width!(n, N => forward::<N>(&s.nodes, 0, rows_mut::<N>(tangents)));
+        let tangents = &mut s.tangents[..len * w];
+        if w > 0 {
+            with_width!(w, N => seeded_forward::<N>(&s.nodes, &s.cols, rows_mut::<N>(tangents)));
+        }
+        let mut g = [0.0; MAX_INPUTS];
         for (i, (&o, &c)) in self.outputs.iter().zip(&self.constants).enumerate() {
             if o == NONE {
                 f[i] = c;
-            } else {
-                f[i] = values[o as usize];
-                let k = o as usize * n;
-                jac(i, &tangents[k..k + n]);
+                continue;
             }
+            f[i] = values[o as usize];
+            let g = &mut g[..n];
+            g.fill(0.0);
+            if (o as usize) < n {
+                g[o as usize] = 1.0;
+            } else {
+                let t = &tangents[o as usize * w..(o as usize + 1) * w];
+                for (gj, &cj) in g.iter_mut().zip(&self.cols) {
+                    if cj != NONE {
+                        *gj = t[cj as usize];
+                    }
+                }
+            }
+            jac(i, g);
         }
     }
 
-    /// `sum_i w_i d2 f_i / dz2` at the point replayed into `slot` (row-major, `inputs`
-    /// columns), handed to `read`.
-    fn hessian<R>(&mut self, slot: usize, w: &[f64], read: impl FnOnce(&[f64]) -> R) -> R {
-        let n = self.inputs;
+    /// Sweeps `sum_i w_i d2 f_i / dz2` at the point replayed into `slot`; read it with
+    /// [`Program::hessian_at`].
+    fn hessian(&mut self, slot: usize, weights: &[f64]) {
         let s = &self.slots[slot];
-        let len = s.nodes.len();
-        if self.adjoints.len() < len {
+        let (len, w) = (s.nodes.len(), s.width);
+        if self.adjoints.len() < len || self.dadj.len() < len * w {
             // A slot swept before a longer program replaced a shorter one.
             self.adjoints.resize(len, 0.0);
-            self.dadj.resize(len * n, 0.0);
+            self.dadj.resize(len * w, 0.0);
+        }
+        if w == 0 {
+            return;
         }
         let adjoints = &mut self.adjoints[..len];
         adjoints.fill(0.0);
-        for (&o, &wi) in s.outputs.iter().zip(w) {
+        for (&o, &wi) in s.outputs.iter().zip(weights) {
             if o != NONE {
                 adjoints[o as usize] += wi;
             }
         }
-        let dadj = &mut self.dadj[..len * n];
+        let dadj = &mut self.dadj[..len * w];
         dadj.fill(0.0);
-        let tangents = &s.tangents[..len * n];
-        with_width!(n, N => reverse::<N>(
+        let tangents = &s.tangents[..len * w];
+        with_width!(w, N => reverse::<N>(
             &s.nodes,
             0,
             rows::<N>(tangents),
             adjoints,
             rows_mut::<N>(dadj)
         ));
-        read(&dadj[..n * n])
+    }
+
+    /// Entry `(i, j)` of the Hessian swept last for `slot`.
+    #[inline]
+    fn hessian_at(&self, slot: usize, i: usize, j: usize) -> f64 {
+        let s = &self.slots[slot];
+        let (ci, cj) = (s.cols[i], s.cols[j]);
+        if ci == NONE || cj == NONE {
+            0.0
+        } else {
+            self.dadj[i * s.width + cj as usize]
+        }
+    }
+}
+
+/// The tangent sweep with the active inputs as unit directions (inactive ones zero).
+#[inline]
+fn seeded_forward<const N: usize>(nodes: &[Node], cols: &[u32], rows: &mut [[f64; N]]) {
+    for (k, node) in nodes.iter().enumerate() {
+        let g = if node.a == NONE {
+            let mut e = [0.0; N];
+            if let Some(&c) = cols.get(k).filter(|c| **c != NONE) {
+                e[c as usize] = 1.0;
+            }
+            e
+        } else if node.b == NONE {
+            let ga = rows[node.a as usize];
+            ga.map(|v| node.da * v)
+        } else {
+            let (ga, gb) = (rows[node.a as usize], rows[node.b as usize]);
+            std::array::from_fn(|j| node.da * ga[j] + node.db * gb[j])
+        };
+        rows[k] = g;
     }
 }
 
@@ -408,11 +518,12 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> PointDerivatives<NX,
 
     #[inline]
     fn hessian(&mut self, slot: usize, mu: &[f64; NX]) -> Blocks<NX, NU> {
-        let n = NX + NU;
-        self.program.hessian(slot, mu, |h| Blocks {
-            xx: SMatrix::from_fn(|i, j| h[i * n + j]),
-            ux: SMatrix::from_fn(|i, j| h[(NX + i) * n + j]),
-            uu: SMatrix::from_fn(|i, j| h[(NX + i) * n + NX + j]),
-        })
+        self.program.hessian(slot, mu);
+        let p = &*self.program;
+        Blocks {
+            xx: SMatrix::from_fn(|i, j| p.hessian_at(slot, i, j)),
+            ux: SMatrix::from_fn(|i, j| p.hessian_at(slot, NX + i, j)),
+            uu: SMatrix::from_fn(|i, j| p.hessian_at(slot, NX + i, NX + j)),
+        }
     }
 }

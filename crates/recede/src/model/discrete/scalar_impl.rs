@@ -5,6 +5,8 @@
 //! - `un(op)`: the elementary function `op` ([`super::ops::Unary`]) of `self`;
 //! - `bin(op, o)`: the elementary function `op` ([`super::ops::Binary`]) of `self` and `o`;
 //!
+//! - `sin_cos_pair()`: `(sin, cos)` of `self` (one evaluation of both where it can);
+//!
 //! and a field `v`, the value. The invoking module imports `Unary` and `Binary`.
 
 /// Implements the arithmetic, comparison and `DualNum` traits for `$($t)*` (generic
@@ -298,7 +300,7 @@ impl<$($g)*> DualNum for $($t)* {
         self.log(10.0)
     }
     fn sin_cos(&self) -> (Self, Self) {
-        (self.un(Unary::Sin), self.un(Unary::Cos))
+        self.sin_cos_pair()
     }
     fn atan2(&self, o: Self) -> Self {
         self.bin(Binary::Atan2, o)

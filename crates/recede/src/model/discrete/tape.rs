@@ -98,6 +98,12 @@ impl Taped {
         self.binary(o, v, da, db, daa, dab, dbb)
     }
 
+    #[inline]
+    fn sin_cos_pair(self) -> (Self, Self) {
+        let (s, c) = self.v.sin_cos();
+        (self.unary(s, c, -s), self.unary(c, -s, -c))
+    }
+
     /// `phi(self)` with value `v`, first and second derivatives `d1`, `d2`.
     #[inline]
     fn unary(self, v: f64, d1: f64, d2: f64) -> Self {
