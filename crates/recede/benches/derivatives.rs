@@ -5,15 +5,38 @@
 //!
 //! - `whole-step AD`: three passes of second-order / hyper-dual numbers through the whole
 //!   discrete step (x directions, u directions, mixed pairs): the solver's path for the
-//!   Euler rule, and for RK4 before the tape;
-//! - `tape + stage propagation`: [`Discretized::step_derivatives`] for RK4, the right-hand
-//!   side recorded on an operation tape at each stage point and propagated in `f64`;
+//!   Euler rule;
+//! - `recorded per point`: the right-hand side recorded on an operation tape at each stage
+//!   point, swept, and propagated through the stages in `f64` (the RK4 path before the
+//!   replay, and the fallback);
+//! - `replayed program`: [`Discretized::step_derivatives`] for RK4, the right-hand side
+//!   recorded once per model and replayed at each stage point (values and local partials,
+//!   tangents over the active inputs only, forward over reverse for the Hessian), each
+//!   replay checked against a plain evaluation of the model;
 //! - `hand-written`: the unicycle's own derivatives (through the same propagation for RK4).
+//!
+//! One run on the shared 2-core machine under a load of about 7 (2026-12-15, criterion
+//! medians, `-- --warm-up-time 1 --measurement-time 3`):
+//!
+//! | per stage | whole-step AD | recorded per point | replayed program | hand-written |
+//! |---|---|---|---|---|
+//! | cart pendulum, RK4 | 9.55 µs | 4.49 µs | 4.64 µs | - |
+//! | unicycle, RK4 | 1.72 µs | 2.27 µs | 2.15 µs | 0.95 µs |
+//! | unicycle, Euler | 340 ns | 484 ns | 577 ns | 99 ns |
+//!
+//! The replay is no faster than recording at every point: recording was not the cost.
+//! A profile of the replayed pendulum (perf) puts the time in the reverse sweep (about
+//! 20 %), the tangent sweep (13 %), `sin_cos` (10 %), the value and partials pass (8 %) and
+//! the RK4 propagation's small matrix products (11 %); on the unicycle, with four operations
+//! per point, the fixed cost per point (the propagation, the check, the copies) dominates.
+//! The targets (pendulum 8x faster than whole-step AD, unicycle within 1.5x of
+//! hand-written) need the interpretation itself gone: generated straight-line code per
+//! model, or sweeps fused with the propagation.
 //!
 //! Measured alternatives, not kept: one joint pass of `Dual2SVec64<NX + NU>` per stage
 //! point (1.5x slower than whole-step AD on the pendulum), a dense second-order jet type
-//! (no faster than the tape), the tape for the Euler rule (slower than whole-step AD on
-//! the unicycle).
+//! (no faster than the tape), the tape (recorded or replayed) for the Euler rule (slower
+//! than whole-step AD on the unicycle, table above).
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -117,9 +140,11 @@ fn derivatives(c: &mut Criterion) {
         group.bench_function("recorded per point", |b| {
             b.iter(|| plain.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
         });
-        group.bench_function("replayed program", |b| {
-            b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
-        });
+        if integrator == Integrator::Rk4 {
+            group.bench_function("replayed program", |b| {
+                b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+            });
+        }
         group.bench_function("hand-written", |b| {
             b.iter(|| own.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
         });

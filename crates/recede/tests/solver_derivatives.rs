@@ -1,6 +1,6 @@
-//! The derivatives of a discrete step for models without hand-written derivatives (both
-//! rules, the right-hand side's recorded program replayed at the stage points and
-//! propagated through the stages) against dual numbers
+//! The derivatives of a discrete step for models without hand-written derivatives (RK4:
+//! the right-hand side's recorded program replayed at the stage points and propagated
+//! through the stages; Euler: recorded at its point) against dual numbers
 //! through the whole step and against finite differences; and the hand-written unicycle
 //! through the same RK4 propagation against its automatic twin.
 
@@ -106,9 +106,9 @@ fn check_against_duals<
     u: [f64; NU],
     w: [f64; NX],
 ) {
-    for integrator in [Integrator::Rk4, Integrator::Euler] {
-        check_rule::<M, NX, NU, NZ>(model, dt, integrator, x, u, w);
-    }
+    check_rule::<M, NX, NU, NZ>(model, dt, Integrator::Rk4, x, u, w);
+    // The Euler rule through the per-point recording (the solver uses dual numbers).
+    check_rule::<M, NX, NU, NZ>(model, dt, Integrator::Euler, x, u, w);
 }
 
 fn check_rule<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
@@ -120,7 +120,11 @@ fn check_rule<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: u
     w: [f64; NX],
 ) {
     let d = Discretized::new(model, dt, integrator);
-    let s = d.step_derivatives(&x, &u, &w).expect("step derivatives");
+    let s = match integrator {
+        Integrator::Rk4 => d.step_derivatives(&x, &u, &w),
+        Integrator::Euler => d.step_derivatives_recorded(&x, &u, &w),
+    }
+    .expect("step derivatives");
     let (f, jac_ref, h_ref) = dual_reference::<M, NX, NU, NZ>(&d, &x, &u, &w);
     let (jac, h) = joint::<NX, NU, NZ>(&s);
     let scale = 1.0 + h_ref.amax();
@@ -243,14 +247,13 @@ fn hand_written_rk4_propagation_matches_the_tape() {
 }
 
 #[test]
-fn euler_has_step_derivatives_with_or_without_hand_written_ones() {
-    for d in [
-        Discretized::new(PlainUnicycle, 0.1, Integrator::Euler)
-            .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3]),
-        Discretized::new(Unicycle, 0.1, Integrator::Euler)
-            .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3]),
-    ] {
-        let d = d.expect("Euler derivatives");
-        assert!((d.b[(0, 0)] - 0.1).abs() < 1e-15);
-    }
+fn euler_without_hand_written_derivatives_is_left_to_the_solver() {
+    let d = Discretized::new(PlainUnicycle, 0.1, Integrator::Euler);
+    assert!(d
+        .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3])
+        .is_none());
+    let d = Discretized::new(Unicycle, 0.1, Integrator::Euler);
+    assert!(d
+        .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3])
+        .is_some());
 }

@@ -1,5 +1,5 @@
-//! The right-hand side recorded once and replayed at every stage point gives the same
-//! derivatives as a recording at each point (the earlier path), for both rules, on the
+//! The right-hand side recorded once and replayed at every RK4 stage point gives the same
+//! derivatives as a recording at each point (the earlier path), on the
 //! built-in models stripped of their hand-written derivatives and on the cart pendulum;
 //! and the replay stays right when the model changes branch or when another instance of
 //! the same type (other constants) is differentiated at the same time.
@@ -51,15 +51,19 @@ fn scale<const NX: usize, const NU: usize>(a: &StepDerivatives<NX, NU>) -> f64 {
     .fold(0.0, f64::max)
 }
 
-/// Replay against recording at every point, for both rules, at a few points `(x, u, w)`
-/// made from `base` by deterministic offsets; a second evaluation at the same point (the
-/// cached program) agrees too.
+/// Replay against recording at every point (RK4) at a few points `(x, u, w)` made from
+/// `base` by deterministic offsets; a second evaluation at the same point (the cached
+/// program) agrees too. The Euler rule is left to the solver's dual numbers.
 fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize>(
     model: M,
     dt: f64,
     base: ([f64; NX], [f64; NU]),
 ) {
-    for integrator in [Integrator::Euler, Integrator::Rk4] {
+    assert!(Discretized::new(model, dt, Integrator::Euler)
+        .step_derivatives(&base.0, &base.1, &[1.0; NX])
+        .is_none());
+    {
+        let integrator = Integrator::Rk4;
         let d = Discretized::new(model, dt, integrator);
         for p in 0..5 {
             let s = p as f64;
@@ -116,7 +120,8 @@ fn replay_matches_recording_on_the_cart_pendulum() {
 #[test]
 fn replay_matches_hand_written_derivatives() {
     let (x, u, w) = ([0.3, -0.2, 0.4], [0.5, 0.2], [1.5, -2.0, 0.7]);
-    for integrator in [Integrator::Euler, Integrator::Rk4] {
+    {
+        let integrator = Integrator::Rk4;
         let own = Discretized::new(Unicycle, 0.1, integrator)
             .step_derivatives(&x, &u, &w)
             .expect("hand-written");

@@ -61,12 +61,14 @@ impl<M> Discretized<M> {
     /// The exact derivatives of the discrete map at `(x, u)`: `F`, its Jacobians and the
     /// `w`-weighted Hessian `sum_i w_i d2 F_i`, for either rule and any model.
     ///
-    /// With the model's [`Dynamics::rhs_derivatives`] when it has them. Without them, the
-    /// right-hand side is recorded once per model (and thread) as a program of elementary
-    /// operations and replayed in `f64` at each stage point; its derivatives are
-    /// propagated through the stages. Every replay is checked against a plain evaluation
-    /// of the model, and recorded afresh where the model takes another branch. `None` for
-    /// models with more than 32 states and controls together: the solver then
+    /// With the model's [`Dynamics::rhs_derivatives`] when it has them, for either rule.
+    /// Without them, for RK4: the right-hand side is recorded once per model (and thread)
+    /// as a program of elementary operations and replayed in `f64` at each stage point,
+    /// and its derivatives are propagated through the stages. Every replay is checked
+    /// against a plain evaluation of the model, and recorded afresh where the model takes
+    /// another branch. `None` for the Euler rule without hand-written derivatives (dual
+    /// numbers through the one evaluation are faster, measured in `benches/derivatives.rs`)
+    /// and for models with more than 32 states and controls together: the solver then
     /// differentiates [`Discretized::step`] whole.
     pub fn step_derivatives<const NX: usize, const NU: usize>(
         &self,
@@ -95,16 +97,14 @@ impl<M> Discretized<M> {
             };
             return Some(sensitivity::rk4(&mut p, t, x, u, w));
         }
-        if NX + NU > tape::MAX_INPUTS {
+        if NX + NU > tape::MAX_INPUTS || self.integrator == Integrator::Euler {
             return None;
         }
         let mut z = [0.0; tape::MAX_INPUTS];
         z[..NX].copy_from_slice(x);
         z[NX..NX + NU].copy_from_slice(u);
-        let integrator = self.integrator;
-        let replayed = replay::with_program(&self.model, &z[..NX + NU], |p| match integrator {
-            Integrator::Euler => sensitivity::euler(p, t, x, u, w),
-            Integrator::Rk4 => sensitivity::rk4(p, t, x, u, w),
+        let replayed = replay::with_program(&self.model, &z[..NX + NU], |p| {
+            sensitivity::rk4(p, t, x, u, w)
         });
         replayed.or_else(|| self.step_derivatives_recorded(x, u, w))
     }
@@ -112,7 +112,8 @@ impl<M> Discretized<M> {
     /// [`Discretized::step_derivatives`] for a model without hand-written derivatives, with
     /// the right-hand side recorded afresh at every stage point instead of replayed: the
     /// fallback when the thread's program cache is in use, and the reference that tests
-    /// and benchmarks compare the replay with. `None` above 32 states and controls.
+    /// and benchmarks compare the replay with. `None` above 32 states and controls. For
+    /// the Euler rule too (the solver does not use it there).
     #[doc(hidden)]
     pub fn step_derivatives_recorded<const NX: usize, const NU: usize>(
         &self,
