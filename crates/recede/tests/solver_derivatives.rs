@@ -1,5 +1,6 @@
-//! The derivatives of a discrete step for models without hand-written derivatives (the
-//! RK4 rule on the operation tape, propagated through the stages) against dual numbers
+//! The derivatives of a discrete step for models without hand-written derivatives (RK4:
+//! the right-hand side's recorded program replayed at the stage points and propagated
+//! through the stages; Euler: recorded at its point) against dual numbers
 //! through the whole step and against finite differences; and the hand-written unicycle
 //! through the same RK4 propagation against its automatic twin.
 
@@ -92,15 +93,38 @@ fn joint<const NX: usize, const NU: usize, const NZ: usize>(
     (jac, h)
 }
 
-fn check_against_duals<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
+/// [`check_rule`] for both rules.
+fn check_against_duals<
+    M: Dynamics<NX, NU> + Copy,
+    const NX: usize,
+    const NU: usize,
+    const NZ: usize,
+>(
     model: M,
     dt: f64,
     x: [f64; NX],
     u: [f64; NU],
     w: [f64; NX],
 ) {
-    let d = Discretized::new(model, dt, Integrator::Rk4);
-    let s = d.step_derivatives(&x, &u, &w).expect("RK4 derivatives");
+    check_rule::<M, NX, NU, NZ>(model, dt, Integrator::Rk4, x, u, w);
+    // The Euler rule through the per-point recording (the solver uses dual numbers).
+    check_rule::<M, NX, NU, NZ>(model, dt, Integrator::Euler, x, u, w);
+}
+
+fn check_rule<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
+    model: M,
+    dt: f64,
+    integrator: Integrator,
+    x: [f64; NX],
+    u: [f64; NU],
+    w: [f64; NX],
+) {
+    let d = Discretized::new(model, dt, integrator);
+    let s = match integrator {
+        Integrator::Rk4 => d.step_derivatives(&x, &u, &w),
+        Integrator::Euler => d.step_derivatives_recorded(&x, &u, &w),
+    }
+    .expect("step derivatives");
     let (f, jac_ref, h_ref) = dual_reference::<M, NX, NU, NZ>(&d, &x, &u, &w);
     let (jac, h) = joint::<NX, NU, NZ>(&s);
     let scale = 1.0 + h_ref.amax();
