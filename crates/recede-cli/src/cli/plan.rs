@@ -8,7 +8,7 @@ use recede::solver::SolverSettings;
 use serde::Serialize;
 use serde_json::Value;
 
-use super::error::CliError;
+use super::error::{compact, CliError};
 use super::output::float_json;
 use super::source;
 
@@ -80,12 +80,21 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
     let loaded = source::load(&args.scenario)?;
     let scenario = &loaded.scenario;
     let info_names = scenario.model_info();
-    let x = parse_state(&args.state, &info_names.states)
+    let typed = parse_state(&args.state, &info_names.states)
         .map_err(|e| CliError::bad_input(format!("--state: {e}")))?;
+    // Angles are planned from their value in (-pi, pi]: a heading of 1e300 is a heading.
+    let x: Vec<f64> = typed
+        .iter()
+        .zip(&info_names.angle_states)
+        .map(|(&v, &angle)| if angle { wrap(v) } else { v })
+        .collect();
     check_state(scenario, &x)?;
 
-    // The scenario builds the MPC, with its reference at t = 0.
-    let mut mpc = build_planner(scenario, SolverSettings::default())
+    // The scenario builds the MPC, with its reference at t = 0. A state exactly on one of
+    // its bounds gets that bound relaxed a little (see `relax_touched_bounds`).
+    let mut planned = scenario.clone();
+    let notes = relax_touched_bounds(&mut planned, &x);
+    let mut mpc = build_planner(&planned, SolverSettings::default())
         .map_err(|e| CliError::failure(e.to_string()))?;
     let step = mpc.plan(&x);
     let states = &step.states;
@@ -108,6 +117,7 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
             },
             solve_time_us: info.solve_time.as_secs_f64() * 1e6,
             fallback: step.fallback,
+            notes: notes.clone(),
             dt: scenario.dt,
             horizon: scenario.mpc.horizon,
             control: floats_json(&step.control),
@@ -125,10 +135,28 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
             "recede plan: {} ({}) from [{}]",
             scenario.name,
             loaded.origin,
-            x.iter().map(f64::to_string).collect::<Vec<_>>().join(", ")
+            typed
+                .iter()
+                .map(|&v| compact(v))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
+        for (i, (&t, &w)) in typed.iter().zip(&x).enumerate() {
+            if t != w {
+                let _ = writeln!(
+                    s,
+                    "  note: the angle {} = {} is planned as {}",
+                    info_names.states[i],
+                    compact(t),
+                    compact(w)
+                );
+            }
+        }
+        for note in &notes {
+            let _ = writeln!(s, "  note: {note}");
+        }
         let _ = writeln!(s, "  {:<16} {}", "status", info.status);
-        let _ = writeln!(s, "  {:<16} {}", "objective", info.objective);
+        let _ = writeln!(s, "  {:<16} {}", "objective", compact(info.objective));
         let _ = writeln!(s, "  {:<16} {}", "iterations", info.iterations);
         let _ = writeln!(
             s,
@@ -145,7 +173,7 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
             .controls
             .iter()
             .zip(&step.control)
-            .map(|(name, u)| format!("{name} = {u:.6}"))
+            .map(|(name, &u)| format!("{name} = {}", fixed(u)))
             .collect();
         let _ = writeln!(
             s,
@@ -162,12 +190,12 @@ pub fn execute(args: &PlanArgs) -> Result<bool, CliError> {
         s.push('\n');
         for (k, xk) in states.iter().enumerate() {
             let _ = write!(s, "  {:>4} {:>8.3}", k, k as f64 * scenario.dt);
-            for v in xk {
-                let _ = write!(s, " {v:>12.6}");
+            for &v in xk {
+                let _ = write!(s, " {:>12}", fixed(v));
             }
             if let Some(u) = controls.get(k) {
-                for v in u {
-                    let _ = write!(s, " {v:>12.6}");
+                for &v in u {
+                    let _ = write!(s, " {:>12}", fixed(v));
                 }
             }
             s.push('\n');
@@ -190,6 +218,8 @@ struct PlanJson<'a> {
     kkt: Kkt,
     solve_time_us: f64,
     fallback: bool,
+    /// What the plan changed about its input: relaxed bounds.
+    notes: Vec<String>,
     dt: f64,
     horizon: usize,
     control: Vec<Value>,
@@ -203,6 +233,64 @@ struct Kkt {
     stationarity: Value,
     feasibility: Value,
     complementarity: Value,
+}
+
+/// A table cell: six decimals for ordinary magnitudes, the compact form (`1e300`) beyond.
+fn fixed(v: f64) -> String {
+    if v.is_finite() && v.abs() < 1e9 {
+        format!("{v:.6}")
+    } else {
+        compact(v)
+    }
+}
+
+/// `angle` in (-pi, pi], exact for any finite magnitude (the remainder of a division is
+/// exact in floating point, where `angle - round(angle / 2 pi) 2 pi` is not for 1e300).
+fn wrap(angle: f64) -> f64 {
+    let tau = std::f64::consts::TAU;
+    let r = angle.rem_euclid(tau);
+    if r > std::f64::consts::PI {
+        r - tau
+    } else {
+        r
+    }
+}
+
+/// Relative relaxation of a state bound that the start touches (IPOPT's default
+/// `bound_relax_factor`).
+const BOUND_RELAX: f64 = 1e-8;
+
+/// Relaxes the MPC's state bounds that the start `x` lies exactly on, by [`BOUND_RELAX`]
+/// relative, and returns a note for each.
+///
+/// The interior-point solver keeps every planned state strictly inside its bounds. From a
+/// start on a bound, the first step may be unable to leave it: the unicycle at `py` = its
+/// upper bound with heading 0 moves along x only, so `py` stays on the bound at the next
+/// stage whatever the controls, no strictly interior plan exists, and the solve stalls.
+fn relax_touched_bounds(scenario: &mut recede::scenario::Scenario, x: &[f64]) -> Vec<String> {
+    let names = scenario.model_info().states;
+    let m = &mut scenario.mpc;
+    let mut notes = Vec::new();
+    let relax = |b: f64| BOUND_RELAX * b.abs().max(1.0);
+    for (i, &v) in x.iter().enumerate() {
+        for (field, bound, sign) in [
+            ("mpc.state_lower", &mut m.state_lower[i], -1.0),
+            ("mpc.state_upper", &mut m.state_upper[i], 1.0),
+        ] {
+            if v == *bound {
+                let by = relax(v);
+                *bound = v + sign * by;
+                notes.push(format!(
+                    "{} = {} lies on its bound {field}[{i}]; the interior-point solver needs \
+                     room inside the bounds, so this plan relaxes that bound by {}",
+                    names[i],
+                    compact(v),
+                    compact(by)
+                ));
+            }
+        }
+    }
+    notes
 }
 
 fn floats_json(v: &[f64]) -> Vec<Value> {
@@ -243,6 +331,32 @@ mod tests {
     fn parse_state(text: &str) -> Result<Vec<f64>, String> {
         let names = ["px", "py", "theta"].map(String::from);
         super::parse_state(text, &names)
+    }
+
+    #[test]
+    fn wraps_any_finite_angle_into_the_half_open_circle() {
+        use std::f64::consts::PI;
+        for a in [
+            0.0,
+            1.0,
+            -1.0,
+            PI,
+            -PI,
+            7.0,
+            -7.0,
+            1e300,
+            -1e300,
+            1e16,
+            f64::MAX,
+        ] {
+            let w = super::wrap(a);
+            assert!(w > -PI && w <= PI, "{a} -> {w}");
+            if a.abs() < 10.0 {
+                let turns = (a - w) / (2.0 * PI);
+                assert!((turns - turns.round()).abs() < 1e-12, "{a} -> {w}");
+            }
+        }
+        assert_eq!(super::wrap(-PI), PI);
     }
 
     #[test]
