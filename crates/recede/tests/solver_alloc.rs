@@ -1,7 +1,8 @@
 //! No heap allocation inside a solve once the solver exists: a counting global allocator
-//! (this test binary's own) sees none during cold solves of the seed MPC (Euler,
-//! hand-written derivatives) and of the pendulum swing-up (RK4 on the operation tape,
-//! whose thread-local buffers are sized by the first solve).
+//! (this test binary's own) sees none during cold solves, nor during warm solves of the
+//! shifted solution, of the seed MPC (Euler, hand-written derivatives) and of the pendulum
+//! swing-up (RK4 on the operation tape, whose thread-local buffers are sized by the first
+//! solve).
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -55,8 +56,15 @@ fn check<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(ocp: &P, x: [f64; NX]
         assert!(info.status.is_converged());
     });
     assert_eq!(cold, 0, "allocations in a cold solve");
-    // Warm solves: 0 allocations in `cargo test -p recede`, but 4 in the workspace build
-    // (feature unification); left out until that is traced.
+    // Warm solves, as in a closed loop: the solution shifted by one stage, solved again.
+    for step in 0..5 {
+        let warm = allocations(|| {
+            solver.iterate_mut().shift(None);
+            let info = solver.solve(ocp);
+            assert!(info.status.is_usable(), "warm solve {step}: {info:?}");
+        });
+        assert_eq!(warm, 0, "allocations in warm solve {step}");
+    }
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! the stage blocks, the inertia-correcting factorisation, and the dual and slack steps
 //! derived from the primal step.
 
+use super::bounds::{BoxBlock, Products, StepLimits};
 use super::*;
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
@@ -14,14 +15,16 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut feas = 0.0_f64;
         let mut pmin = f64::INFINITY;
         let mut pmax = f64::NEG_INFINITY;
-        let mut product = |p: f64| {
-            pmin = pmin.min(p);
-            pmax = pmax.max(p);
+        let mut bounds = Products {
+            product: |p: f64| {
+                pmin = pmin.min(p);
+                pmax = pmax.max(p);
+            },
+            sum: 0.0,
+            count: 0,
         };
         let mut mult_sum = 0.0;
         let mut mult_count = 0usize;
-        let mut bound_sum = 0.0;
-        let mut bound_count = 0usize;
         for k in 0..=n {
             let st = &self.stages[k];
             let mut rx = st.grad_x - it.zl_x[k] + it.zu_x[k] - it.lam[k];
@@ -38,9 +41,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 rx += self.path.gx[j] * it.z[j];
                 ru += self.path.gu[j] * it.z[j];
                 feas = feas.max((self.path.g[j] + it.s[j] - it.e[j]).abs());
-                product(it.s[j] * it.z[j]);
+                (bounds.product)(it.s[j] * it.z[j]);
                 if rho.is_finite() {
-                    product(it.e[j] * (rho - it.z[j]));
+                    (bounds.product)(it.e[j] * (rho - it.z[j]));
                 }
                 mult_sum += it.z[j].abs();
                 mult_count += 1;
@@ -51,33 +54,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             if k < n {
                 stat = stat.max(ru.amax());
             }
-            for i in 0..NX {
-                if st.lo_x[i].is_finite() {
-                    product((it.x[k][i] - st.lo_x[i]) * it.zl_x[k][i]);
-                    bound_sum += it.zl_x[k][i];
-                    bound_count += 1;
-                }
-                if st.hi_x[i].is_finite() {
-                    product((st.hi_x[i] - it.x[k][i]) * it.zu_x[k][i]);
-                    bound_sum += it.zu_x[k][i];
-                    bound_count += 1;
-                }
-            }
+            self.state_block(k).products(&mut bounds);
             if k < n {
-                for i in 0..NU {
-                    if st.lo_u[i].is_finite() {
-                        product((it.u[k][i] - st.lo_u[i]) * it.zl_u[k][i]);
-                        bound_sum += it.zl_u[k][i];
-                        bound_count += 1;
-                    }
-                    if st.hi_u[i].is_finite() {
-                        product((st.hi_u[i] - it.u[k][i]) * it.zu_u[k][i]);
-                        bound_sum += it.zu_u[k][i];
-                        bound_count += 1;
-                    }
-                }
+                self.control_block(k).products(&mut bounds);
             }
         }
+        let (bound_sum, bound_count) = (bounds.sum, bounds.count);
         let total = mult_sum + bound_sum;
         let count = (mult_count + bound_count).max(1);
         Residuals {
@@ -106,31 +88,23 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             st.ss = st.hux;
             st.rr = st.huu;
             st.rv = st.grad_u;
-            for i in 0..NX {
-                if st.lo_x[i].is_finite() {
-                    let d = it.x[k][i] - st.lo_x[i];
-                    st.qq[(i, i)] += it.zl_x[k][i] / d;
-                    st.qv[i] -= mu / d;
-                }
-                if st.hi_x[i].is_finite() {
-                    let d = st.hi_x[i] - it.x[k][i];
-                    st.qq[(i, i)] += it.zu_x[k][i] / d;
-                    st.qv[i] += mu / d;
-                }
-            }
+            let x_block = BoxBlock {
+                lo: &st.lo_x,
+                hi: &st.hi_x,
+                value: &it.x[k],
+                zl: &it.zl_x[k],
+                zu: &it.zu_x[k],
+            };
+            x_block.condense(mu, &mut st.qq, &mut st.qv);
             if k < n {
-                for i in 0..NU {
-                    if st.lo_u[i].is_finite() {
-                        let d = it.u[k][i] - st.lo_u[i];
-                        st.rr[(i, i)] += it.zl_u[k][i] / d;
-                        st.rv[i] -= mu / d;
-                    }
-                    if st.hi_u[i].is_finite() {
-                        let d = st.hi_u[i] - it.u[k][i];
-                        st.rr[(i, i)] += it.zu_u[k][i] / d;
-                        st.rv[i] += mu / d;
-                    }
-                }
+                let u_block = BoxBlock {
+                    lo: &st.lo_u,
+                    hi: &st.hi_u,
+                    value: &it.u[k],
+                    zl: &it.zl_u[k],
+                    zu: &it.zu_u[k],
+                };
+                u_block.condense(mu, &mut st.rr, &mut st.rv);
             }
             for i in 0..m {
                 let j = k * m + i;
@@ -187,68 +161,39 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let m = self.num_path;
         let rho = self.settings.path_penalty;
         let it = &self.iterate;
-        let mut out = Directions {
+        let mut step_norm = 0.0_f64;
+        let mut out = StepLimits {
             alpha_primal: 1.0,
             alpha_dual: 1.0,
             slope: 0.0,
-            step_norm: 0.0,
-        };
-        let limit = |a: &mut f64, value: f64, step: f64| {
-            if step < 0.0 {
-                *a = a.min(-tau * value / step);
-            }
+            tau,
         };
         for k in 0..=n {
             let st = &mut self.stages[k];
             out.slope += st.grad_x.dot(&st.dx);
-            out.step_norm = out.step_norm.max(st.dx.amax());
-            for i in 0..NX {
-                let dx = st.dx[i];
-                st.dzl_x[i] = 0.0;
-                st.dzu_x[i] = 0.0;
-                if st.lo_x[i].is_finite() {
-                    let d = it.x[k][i] - st.lo_x[i];
-                    let z = it.zl_x[k][i];
-                    st.dzl_x[i] = mu / d - z - z / d * dx;
-                    out.slope -= mu * dx / d;
-                    limit(&mut out.alpha_primal, d, dx);
-                    limit(&mut out.alpha_dual, z, st.dzl_x[i]);
-                }
-                if st.hi_x[i].is_finite() {
-                    let d = st.hi_x[i] - it.x[k][i];
-                    let z = it.zu_x[k][i];
-                    st.dzu_x[i] = mu / d - z + z / d * dx;
-                    out.slope += mu * dx / d;
-                    limit(&mut out.alpha_primal, d, -dx);
-                    limit(&mut out.alpha_dual, z, st.dzu_x[i]);
-                }
-            }
-            for i in 0..NU {
-                st.dzl_u[i] = 0.0;
-                st.dzu_u[i] = 0.0;
-            }
+            step_norm = step_norm.max(st.dx.amax());
+            let x_block = BoxBlock {
+                lo: &st.lo_x,
+                hi: &st.hi_x,
+                value: &it.x[k],
+                zl: &it.zl_x[k],
+                zu: &it.zu_x[k],
+            };
+            x_block.directions(&st.dx, mu, &mut st.dzl_x, &mut st.dzu_x, &mut out);
             if k < n {
                 out.slope += st.grad_u.dot(&st.du);
-                out.step_norm = out.step_norm.max(st.du.amax());
-                for i in 0..NU {
-                    let du = st.du[i];
-                    if st.lo_u[i].is_finite() {
-                        let d = it.u[k][i] - st.lo_u[i];
-                        let z = it.zl_u[k][i];
-                        st.dzl_u[i] = mu / d - z - z / d * du;
-                        out.slope -= mu * du / d;
-                        limit(&mut out.alpha_primal, d, du);
-                        limit(&mut out.alpha_dual, z, st.dzl_u[i]);
-                    }
-                    if st.hi_u[i].is_finite() {
-                        let d = st.hi_u[i] - it.u[k][i];
-                        let z = it.zu_u[k][i];
-                        st.dzu_u[i] = mu / d - z + z / d * du;
-                        out.slope += mu * du / d;
-                        limit(&mut out.alpha_primal, d, -du);
-                        limit(&mut out.alpha_dual, z, st.dzu_u[i]);
-                    }
-                }
+                step_norm = step_norm.max(st.du.amax());
+                let u_block = BoxBlock {
+                    lo: &st.lo_u,
+                    hi: &st.hi_u,
+                    value: &it.u[k],
+                    zl: &it.zl_u[k],
+                    zu: &it.zu_u[k],
+                };
+                u_block.directions(&st.du, mu, &mut st.dzl_u, &mut st.dzu_u, &mut out);
+            } else {
+                st.dzl_u = SVector::zeros();
+                st.dzu_u = SVector::zeros();
             }
             for i in 0..m {
                 let j = k * m + i;
@@ -260,19 +205,50 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 self.path.dz[j] = dz;
                 self.path.ds[j] = ds;
                 out.slope -= mu * ds / s;
-                limit(&mut out.alpha_primal, s, ds);
-                limit(&mut out.alpha_dual, z, dz);
+                StepLimits::limit(tau, &mut out.alpha_primal, s, ds);
+                StepLimits::limit(tau, &mut out.alpha_dual, z, dz);
                 if rho.is_finite() {
                     let de = mu / (rho - z) - e + e * dz / (rho - z);
                     self.path.de[j] = de;
                     out.slope += (rho - mu / e) * de;
-                    limit(&mut out.alpha_primal, e, de);
-                    limit(&mut out.alpha_dual, rho - z, -dz);
+                    StepLimits::limit(tau, &mut out.alpha_primal, e, de);
+                    StepLimits::limit(tau, &mut out.alpha_dual, rho - z, -dz);
                 } else {
                     self.path.de[j] = 0.0;
                 }
             }
         }
-        out
+        Directions {
+            alpha_primal: out.alpha_primal,
+            alpha_dual: out.alpha_dual,
+            slope: out.slope,
+            step_norm,
+        }
+    }
+
+    /// Stage `k`'s states with their bounds and bound multipliers.
+    fn state_block(&self, k: usize) -> BoxBlock<'_, NX> {
+        let st = &self.stages[k];
+        let it = &self.iterate;
+        BoxBlock {
+            lo: &st.lo_x,
+            hi: &st.hi_x,
+            value: &it.x[k],
+            zl: &it.zl_x[k],
+            zu: &it.zu_x[k],
+        }
+    }
+
+    /// Stage `k`'s controls with their bounds and bound multipliers.
+    fn control_block(&self, k: usize) -> BoxBlock<'_, NU> {
+        let st = &self.stages[k];
+        let it = &self.iterate;
+        BoxBlock {
+            lo: &st.lo_u,
+            hi: &st.hi_u,
+            value: &it.u[k],
+            zl: &it.zl_u[k],
+            zu: &it.zu_u[k],
+        }
     }
 }

@@ -1,6 +1,7 @@
 //! Filter line-search quantities: the log-barrier sum, the barrier objective and
 //! constraint violation of the current and trial points, and the accepted step.
 
+use super::bounds::{log_distances, update_multipliers};
 use super::*;
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
@@ -17,25 +18,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut log = LogSum::default();
         for k in 0..=n {
             let st = &self.stages[k];
-            let xk = x(k);
-            for i in 0..NX {
-                if st.lo_x[i].is_finite() {
-                    log.push(xk[i] - st.lo_x[i]);
-                }
-                if st.hi_x[i].is_finite() {
-                    log.push(st.hi_x[i] - xk[i]);
-                }
-            }
+            log_distances(&st.lo_x, &st.hi_x, &x(k), &mut log);
             if k < n {
-                let uk = u(k);
-                for i in 0..NU {
-                    if st.lo_u[i].is_finite() {
-                        log.push(uk[i] - st.lo_u[i]);
-                    }
-                    if st.hi_u[i].is_finite() {
-                        log.push(st.hi_u[i] - uk[i]);
-                    }
-                }
+                log_distances(&st.lo_u, &st.hi_u, &u(k), &mut log);
             }
         }
         for &sj in &s[..(n + 1) * self.num_path] {
@@ -51,6 +36,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
 
     /// Barrier objective and l1 constraint violation at the current iterate.
     pub(super) fn current_merit(&self, n: usize, mu: f64) -> (f64, f64) {
+        if let Some(parts) = self.merit_cache {
+            return (parts.cost - mu * parts.log_sum, parts.violation);
+        }
         let m = self.num_path;
         let mut cost = 0.0;
         let mut viol = 0.0;
@@ -67,9 +55,6 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             if rho.is_finite() {
                 cost += rho * self.iterate.e[j];
             }
-        }
-        if let Some((c, log, v)) = self.merit_cache {
-            return (c - mu * log, v);
         }
         let it = &self.iterate;
         let log = self.log_barrier(n, |k| it.x[k], |k| it.u[k], &it.s, &it.e);
@@ -131,7 +116,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             &self.path.s_trial,
             &self.path.e_trial,
         );
-        self.last_trial = (cost, log, viol);
+        self.last_trial = MeritParts {
+            cost,
+            log_sum: log,
+            violation: viol,
+        };
         let phi = cost - mu * log;
         if phi.is_nan() || viol.is_nan() {
             (f64::INFINITY, f64::INFINITY)
@@ -154,29 +143,27 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             primal_norm = primal_norm.max(it.x[k].amax());
             let lam = it.lam[k];
             it.lam[k] = lam + (st.lam_new - lam) * alpha;
-            for i in 0..NX {
-                if st.lo_x[i].is_finite() {
-                    let z = it.zl_x[k][i] + alpha_dual * st.dzl_x[i];
-                    it.zl_x[k][i] = clamp(z, it.x[k][i] - st.lo_x[i]);
-                }
-                if st.hi_x[i].is_finite() {
-                    let z = it.zu_x[k][i] + alpha_dual * st.dzu_x[i];
-                    it.zu_x[k][i] = clamp(z, st.hi_x[i] - it.x[k][i]);
-                }
-            }
+            update_multipliers(
+                &st.lo_x,
+                &st.hi_x,
+                &it.x[k],
+                (&mut it.zl_x[k], &mut it.zu_x[k]),
+                (&st.dzl_x, &st.dzu_x),
+                alpha_dual,
+                clamp,
+            );
             if k < n {
                 it.u[k] += st.du * alpha;
                 primal_norm = primal_norm.max(it.u[k].amax());
-                for i in 0..NU {
-                    if st.lo_u[i].is_finite() {
-                        let z = it.zl_u[k][i] + alpha_dual * st.dzl_u[i];
-                        it.zl_u[k][i] = clamp(z, it.u[k][i] - st.lo_u[i]);
-                    }
-                    if st.hi_u[i].is_finite() {
-                        let z = it.zu_u[k][i] + alpha_dual * st.dzu_u[i];
-                        it.zu_u[k][i] = clamp(z, st.hi_u[i] - it.u[k][i]);
-                    }
-                }
+                update_multipliers(
+                    &st.lo_u,
+                    &st.hi_u,
+                    &it.u[k],
+                    (&mut it.zl_u[k], &mut it.zu_u[k]),
+                    (&st.dzl_u, &st.dzu_u),
+                    alpha_dual,
+                    clamp,
+                );
             }
         }
         let rho = self.settings.path_penalty;

@@ -6,10 +6,13 @@
 //! factorisation, dual steps) and `merit` (barrier objective, trial points, accepted
 //! step); this file holds the workspace and the main loop.
 
+mod bounds;
 mod evaluate;
 mod kkt;
 mod merit;
+mod observer;
 mod start;
+mod work;
 
 use super::derivatives::{
     constraint_jacobians, second_order, second_order_x, stage_first_order, stage_second_order,
@@ -21,7 +24,12 @@ use super::{
 };
 use crate::ocp::{CostDerivatives, Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
 use nalgebra::{SMatrix, SVector};
+use observer::IterationRecord;
+use start::Begin;
 use std::time::Instant;
+use work::{
+    elastic_terms, Directions, FilterLimits, LineStep, LogSum, MeritParts, PathWork, Residuals,
+};
 
 /// Multipliers are kept within this factor of their barrier values (IPOPT's kappa_Sigma).
 const KAPPA_SIGMA: f64 = 1e10;
@@ -42,61 +50,6 @@ const MAX_STALLS: usize = 4;
 /// Scaling threshold of IPOPT's scaled optimality error.
 const S_MAX: f64 = 100.0;
 
-/// A sum of logarithms computed as the logarithm of running products: the barrier has
-/// hundreds of terms and `ln` dominates its cost otherwise.
-#[derive(Default)]
-struct LogSum {
-    product: Option<f64>,
-    sum: f64,
-}
-
-impl LogSum {
-    #[inline]
-    fn push(&mut self, value: f64) {
-        let p = self.product.unwrap_or(1.0) * value;
-        if p > 1e-100 && p < 1e100 {
-            self.product = Some(p);
-        } else {
-            // Flush before the product leaves the safe range (or carry a non-positive
-            // value into the sum, where it becomes NaN or -inf and rejects the point).
-            self.sum += p.ln();
-            self.product = None;
-        }
-    }
-
-    fn total(&self) -> f64 {
-        self.sum + self.product.map_or(0.0, f64::ln)
-    }
-}
-
-/// The condensing terms of one (elastic) path constraint `g + s - e = 0` with
-/// multiplier `z`, `s z = mu`, `e (rho - z) = mu`: the weight `Sigma = 1 / (s/z + e/(rho-z))`
-/// and the corrected residual `g + mu/z - mu/(rho - z)`, so that the multiplier step is
-/// `dz = Sigma (G dw + corrected)`. With `rho` infinite (hard) they reduce to `z/s` and
-/// `g + mu/z`.
-#[inline]
-fn elastic_terms(g: f64, s: f64, e: f64, z: f64, rho: f64, mu: f64) -> (f64, f64) {
-    if rho.is_finite() {
-        let rz = rho - z;
-        (1.0 / (s / z + e / rz), g + mu / z - mu / rz)
-    } else {
-        (z / s, g + mu / z)
-    }
-}
-
-/// Path-constraint data for all stages, `num_path` entries per stage.
-#[derive(Debug, Clone)]
-struct PathWork<const NX: usize, const NU: usize> {
-    g: Vec<f64>,
-    gx: Vec<SVector<f64, NX>>,
-    gu: Vec<SVector<f64, NU>>,
-    ds: Vec<f64>,
-    dz: Vec<f64>,
-    de: Vec<f64>,
-    s_trial: Vec<f64>,
-    e_trial: Vec<f64>,
-}
-
 /// The multiple-shooting interior-point solver for problems with `NX` states and `NU`
 /// controls, with its workspace allocated once for horizons up to a capacity.
 ///
@@ -114,66 +67,11 @@ pub struct Solver<const NX: usize, const NU: usize> {
     delta_last: f64,
     /// Filter entries `(constraint violation, barrier objective)`.
     filter: Vec<(f64, f64)>,
-    /// `(cost, log-barrier sum, violation)` of the current iterate when known (it was the
-    /// accepted trial point), so the next merit evaluation costs nothing.
-    merit_cache: Option<(f64, f64, f64)>,
+    /// The merit parts of the current iterate when known (it was the accepted trial
+    /// point), so the next merit evaluation costs nothing.
+    merit_cache: Option<MeritParts>,
     /// The same quantities of the last trial point.
-    last_trial: (f64, f64, f64),
-}
-
-/// What [`Solver::directions`] derives from the primal step.
-#[derive(Debug, Clone, Copy)]
-struct Directions {
-    alpha_primal: f64,
-    alpha_dual: f64,
-    slope: f64,
-    step_norm: f64,
-}
-
-/// The filter's envelope: trial points above `theta_max` are rejected, and below
-/// `theta_min` the switching condition asks for an Armijo decrease (set at the first
-/// iteration from its constraint violation).
-#[derive(Debug, Clone, Copy)]
-struct FilterLimits {
-    theta_max: f64,
-    theta_min: f64,
-}
-
-/// The outcome of the line search.
-#[derive(Debug, Clone, Copy)]
-struct LineStep {
-    /// The primal step taken (0 when even the last trial was not finite).
-    alpha: f64,
-    /// Whether a trial point was acceptable.
-    accepted: bool,
-    /// Whether it was accepted by the Armijo (f-type) rule, so the filter is left alone.
-    f_type: bool,
-}
-
-/// Residual norms and the data the barrier update needs.
-#[derive(Debug, Clone, Copy)]
-struct Residuals {
-    stationarity: f64,
-    feasibility: f64,
-    complementarity: f64,
-    scale_dual: f64,
-    scale_comp: f64,
-    /// Smallest and largest complementarity product, so that `max |c z - mu|` for any
-    /// `mu` is known without another pass.
-    product_min: f64,
-    product_max: f64,
-}
-
-impl Residuals {
-    fn complementarity_at(&self, mu: f64) -> f64 {
-        if self.product_max < self.product_min {
-            0.0
-        } else {
-            (self.product_max - mu)
-                .abs()
-                .max((mu - self.product_min).abs())
-        }
-    }
+    last_trial: MeritParts,
 }
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
@@ -218,7 +116,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             delta_last: 0.0,
             filter: Vec::with_capacity(256),
             merit_cache: None,
-            last_trial: (0.0, 0.0, 0.0),
+            last_trial: MeritParts::default(),
         })
     }
 
@@ -298,87 +196,31 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         info
     }
 
+    /// The interior-point loop: evaluate, test convergence, update the barrier, take a
+    /// Newton step, search along it, accept.
     fn run<P: Ocp<NX, NU>>(
         &mut self,
         problem: &P,
         info: &mut SolveInfo,
         start: Instant,
     ) -> SolveStatus {
-        let n = problem.horizon();
-        if n == 0 || n > self.capacity || problem.num_path_constraints() != self.num_path {
-            return SolveStatus::InvalidProblem;
-        }
-        if n != self.iterate.horizon {
-            if n > self.iterate.horizon {
-                self.iterate.resize(n);
-            } else {
-                self.iterate.horizon = n;
-            }
-        }
-        let fixed = problem.fixed_initial_state();
-        if let Err(status) = self.load_bounds(problem, n, fixed.is_some()) {
-            return status;
-        }
-        if let Some(x0) = fixed {
-            if x0.iter().any(|v| !v.is_finite()) {
-                return SolveStatus::NonFinite;
-            }
-            self.iterate.x[0] = x0.into();
-            self.iterate.lam[0] = SVector::zeros();
-        } else {
-            self.iterate.lam[0] = SVector::zeros();
-        }
-        let it = &self.iterate;
-        if it.x[..=n].iter().any(|v| v.iter().any(|e| !e.is_finite()))
-            || it.u[..n].iter().any(|v| v.iter().any(|e| !e.is_finite()))
-        {
-            return SolveStatus::NonFinite;
-        }
-
-        let warm = self.iterate.has_duals;
-        if !warm {
-            // A cold start learns its regularisation afresh.
-            self.delta_last = 0.0;
-        }
+        let begin = match self.prepare(problem) {
+            Ok(begin) => begin,
+            Err(status) => return status,
+        };
+        let Begin { n, free, warm, .. } = begin;
         let settings = self.settings.clone();
-        let push = if warm {
-            settings.warm_bound_push
-        } else {
-            settings.bound_push
-        };
-        self.push_into_interior(n, push);
-        let mut mu = if warm {
-            settings.warm_mu_init
-        } else {
-            settings.mu_init
-        };
-        self.initialize_duals(problem, n, warm, push);
-
-        let free = fixed.is_none();
         // Warm starts sit near a solution, where the exact Hessian is (almost) convex.
         let fallback = settings.cost_hessian_fallback && !warm;
         let mu_min = settings.tolerance / 10.0;
-        let mut primal_scale = self.iterate.x[..=n]
-            .iter()
-            .map(|v| v.amax())
-            .chain(self.iterate.u[..n].iter().map(|v| v.amax()))
-            .fold(0.0, f64::max);
+        let mut mu = begin.mu;
+        let mut primal_scale = self.primal_norm(n);
         let mut limits = FilterLimits {
             theta_max: f64::NAN,
             theta_min: f64::NAN,
         };
-        self.filter.clear();
-        self.merit_cache = None;
         let mut stalls = 0usize;
-        let mut last = Residuals {
-            stationarity: f64::NAN,
-            feasibility: f64::NAN,
-            complementarity: f64::NAN,
-            scale_dual: 1.0,
-            scale_comp: 1.0,
-            product_min: f64::INFINITY,
-            product_max: f64::NEG_INFINITY,
-        };
+        let mut last = Residuals::UNKNOWN;
         let mut iteration = 0usize;
         let status = loop {
             if !self.evaluate(problem, n, settings.hessian) {
@@ -386,94 +228,42 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             let res = self.residuals(n, free);
             last = res;
-            let error = (res.stationarity / res.scale_dual)
-                .max(res.feasibility)
-                .max(res.complementarity / res.scale_comp);
-            if !error.is_finite() {
-                break SolveStatus::NonFinite;
+            let error = res.error();
+            if let Some(status) = finished(&settings, error, iteration, start) {
+                break status;
             }
-            if error <= settings.tolerance {
-                break SolveStatus::Converged;
-            }
-            if iteration >= settings.max_iterations {
-                break SolveStatus::MaxIterations;
-            }
-            if let Some(limit) = settings.time_limit {
-                if start.elapsed() >= limit {
-                    break SolveStatus::TimeLimit;
-                }
-            }
-            // Monotone barrier update: leave a barrier subproblem once it is solved well enough.
-            loop {
-                let comp_mu = res.complementarity_at(mu);
-                let err_mu = (res.stationarity / res.scale_dual)
-                    .max(res.feasibility)
-                    .max(comp_mu / res.scale_comp);
-                if err_mu <= KAPPA_EPSILON * mu && mu > mu_min {
-                    mu = mu_min.max((0.2 * mu).min(mu.powf(1.5)));
-                    self.filter.clear();
-                } else {
-                    break;
-                }
-            }
+            mu = self.update_barrier(&res, mu, mu_min);
             let tau = 0.99_f64.max(1.0 - mu);
-
-            self.condense(n, mu, free);
-            if fallback && !backward(&mut self.stages, n, 0.0, free) {
-                info.factorizations += 1;
-                for st in &mut self.stages[..=n] {
-                    if let Some((xx, ux, uu)) = st.cost_hessian {
-                        (st.hxx, st.hux, st.huu) = (xx, ux, uu);
-                    }
-                }
-                self.condense(n, mu, free);
-            }
-            let Some(delta) = self.factorize(n, free, &mut info.factorizations) else {
+            let Some(delta) = self.newton_step(n, mu, free, fallback, info) else {
                 break SolveStatus::Stalled;
             };
-            info.regularization = info.regularization.max(delta);
-            forward(&mut self.stages, n, free);
             let dirs = self.directions(n, mu, tau);
-            let (alpha_primal_max, alpha_dual) = (dirs.alpha_primal, dirs.alpha_dual);
-
             let step = self.line_search(problem, n, mu, &dirs, &mut limits, info);
-            let (alpha, accepted, f_type) = (step.alpha, step.accepted, step.f_type);
-            let step_norm = dirs.step_norm * alpha;
-            let scale = primal_scale.max(1.0);
-            if !accepted || step_norm <= 1e-15 * scale {
-                stalls += 1;
+            let tiny = dirs.step_norm * step.alpha <= 1e-15 * primal_scale.max(1.0);
+            stalls = if !step.accepted || tiny {
+                stalls + 1
             } else {
-                stalls = 0;
-            }
+                0
+            };
             if settings.verbose {
-                eprintln!(
-                    "iter {iteration:3}  error {error:9.2e}  stat {:9.2e}  feas {:9.2e}  comp {:9.2e}  mu {mu:8.1e}  reg {delta:8.1e}  alpha {alpha:8.2e} / {alpha_primal_max:8.2e}  dual {alpha_dual:8.2e}  {}",
-                    res.stationarity,
-                    res.feasibility,
-                    res.complementarity,
-                    if accepted { if f_type { "f" } else { "h" } } else { "rejected" }
-                );
+                observer::log_iteration(&IterationRecord {
+                    iteration,
+                    error,
+                    residuals: &res,
+                    mu,
+                    regularization: delta,
+                    directions: &dirs,
+                    step: &step,
+                });
             }
-            primal_scale = self.accept(n, alpha, alpha_dual, mu);
-            if alpha > 0.0 {
-                let (c, log, v) = self.last_trial;
-                self.merit_cache =
-                    (c.is_finite() && log.is_finite() && v.is_finite()).then_some((c, log, v));
+            primal_scale = self.accept(n, step.alpha, dirs.alpha_dual, mu);
+            if step.alpha > 0.0 {
+                self.merit_cache = self.last_trial.is_finite().then_some(self.last_trial);
             }
             iteration += 1;
             if stalls >= MAX_STALLS {
-                let res = self.residuals(n, free);
-                last = res;
-                let error = (res.stationarity / res.scale_dual)
-                    .max(res.feasibility)
-                    .max(res.complementarity / res.scale_comp);
-                break if error <= settings.acceptable_tolerance {
-                    SolveStatus::Acceptable
-                } else if res.feasibility > settings.tolerance {
-                    SolveStatus::Infeasible
-                } else {
-                    SolveStatus::Stalled
-                };
+                last = self.residuals(n, free);
+                break stuck_status(&settings, &last);
             }
         };
         info.iterations = iteration;
@@ -489,5 +279,86 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         info.objective = self.objective(problem);
         self.iterate.has_duals = status != SolveStatus::NonFinite;
         status
+    }
+
+    /// Monotone barrier update: leaves each barrier subproblem that is solved well enough
+    /// (and forgets the filter with it).
+    fn update_barrier(&mut self, res: &Residuals, mut mu: f64, mu_min: f64) -> f64 {
+        while res.error_at(mu) <= KAPPA_EPSILON * mu && mu > mu_min {
+            mu = mu_min.max((0.2 * mu).min(mu.powf(1.5)));
+            self.filter.clear();
+        }
+        mu
+    }
+
+    /// Condenses and factorises the Newton system (first with the cost's own Hessian when
+    /// `fallback` and the exact one is not convex), then rolls the step out. Returns the
+    /// regularisation, or `None` when no regularisation gives the right inertia.
+    fn newton_step(
+        &mut self,
+        n: usize,
+        mu: f64,
+        free: bool,
+        fallback: bool,
+        info: &mut SolveInfo,
+    ) -> Option<f64> {
+        self.condense(n, mu, free);
+        if fallback && !backward(&mut self.stages, n, 0.0, free) {
+            info.factorizations += 1;
+            for st in &mut self.stages[..=n] {
+                if let Some((xx, ux, uu)) = st.cost_hessian {
+                    (st.hxx, st.hux, st.huu) = (xx, ux, uu);
+                }
+            }
+            self.condense(n, mu, free);
+        }
+        let delta = self.factorize(n, free, &mut info.factorizations)?;
+        info.regularization = info.regularization.max(delta);
+        forward(&mut self.stages, n, free);
+        Some(delta)
+    }
+
+    /// The largest primal magnitude of the current iterate.
+    fn primal_norm(&self, n: usize) -> f64 {
+        self.iterate.x[..=n]
+            .iter()
+            .map(|v| v.amax())
+            .chain(self.iterate.u[..n].iter().map(|v| v.amax()))
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The status when the loop ends before a step: a non-finite error, convergence, or a
+/// budget (iterations, time) spent.
+fn finished(
+    settings: &SolverSettings,
+    error: f64,
+    iteration: usize,
+    start: Instant,
+) -> Option<SolveStatus> {
+    if !error.is_finite() {
+        Some(SolveStatus::NonFinite)
+    } else if error <= settings.tolerance {
+        Some(SolveStatus::Converged)
+    } else if iteration >= settings.max_iterations {
+        Some(SolveStatus::MaxIterations)
+    } else if settings
+        .time_limit
+        .is_some_and(|limit| start.elapsed() >= limit)
+    {
+        Some(SolveStatus::TimeLimit)
+    } else {
+        None
+    }
+}
+
+/// The status when progress has stopped: acceptable, infeasible or stalled.
+fn stuck_status(settings: &SolverSettings, res: &Residuals) -> SolveStatus {
+    if res.error() <= settings.acceptable_tolerance {
+        SolveStatus::Acceptable
+    } else if res.feasibility > settings.tolerance {
+        SolveStatus::Infeasible
+    } else {
+        SolveStatus::Stalled
     }
 }

@@ -3,7 +3,69 @@
 
 use super::*;
 
+/// What the loop starts from.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Begin {
+    /// The horizon.
+    pub n: usize,
+    /// Whether the first state is free (no fixed initial state).
+    pub free: bool,
+    /// Whether the iterate carried duals from an earlier solve.
+    pub warm: bool,
+    /// The initial barrier parameter.
+    pub mu: f64,
+}
+
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
+    /// Checks the problem against the workspace, loads its bounds, fixes the first state,
+    /// and sets the starting point (primal push, duals, barrier parameter).
+    pub(super) fn prepare<P: Ocp<NX, NU>>(&mut self, problem: &P) -> Result<Begin, SolveStatus> {
+        let n = problem.horizon();
+        if n == 0 || n > self.capacity || problem.num_path_constraints() != self.num_path {
+            return Err(SolveStatus::InvalidProblem);
+        }
+        if n > self.iterate.horizon {
+            self.iterate.resize(n);
+        } else {
+            self.iterate.horizon = n;
+        }
+        let fixed = problem.fixed_initial_state();
+        self.load_bounds(problem, n, fixed.is_some())?;
+        if let Some(x0) = fixed {
+            if x0.iter().any(|v| !v.is_finite()) {
+                return Err(SolveStatus::NonFinite);
+            }
+            self.iterate.x[0] = x0.into();
+        }
+        self.iterate.lam[0] = SVector::zeros();
+        let it = &self.iterate;
+        if it.x[..=n].iter().any(|v| v.iter().any(|e| !e.is_finite()))
+            || it.u[..n].iter().any(|v| v.iter().any(|e| !e.is_finite()))
+        {
+            return Err(SolveStatus::NonFinite);
+        }
+        let warm = self.iterate.has_duals;
+        if !warm {
+            // A cold start learns its regularisation afresh.
+            self.delta_last = 0.0;
+        }
+        let (push, mu) = if warm {
+            (self.settings.warm_bound_push, self.settings.warm_mu_init)
+        } else {
+            (self.settings.bound_push, self.settings.mu_init)
+        };
+        self.push_into_interior(n, push);
+        self.initialize_duals(problem, n, warm, push);
+        self.filter.clear();
+        self.merit_cache = None;
+        Ok(Begin {
+            n,
+            free: fixed.is_none(),
+            warm,
+            mu,
+        })
+    }
+
     /// Copies the problem's bounds into the workspace and checks them.
     pub(super) fn load_bounds<P: Ocp<NX, NU>>(
         &mut self,

@@ -1,0 +1,160 @@
+//! The box bounds of one block of variables (a stage's states, or its controls) in each
+//! pass of the iteration: complementarity products, barrier condensing, multiplier steps
+//! and step limits, the log-barrier sum and the multiplier update. Each pass visits the
+//! entries in order, the lower bound before the upper one, so the state and control blocks
+//! share one code path with the accumulation order of a hand-written loop.
+
+use super::LogSum;
+use nalgebra::{SMatrix, SVector};
+
+/// One block's bounds, values and bound multipliers (an infinite bound has none).
+#[derive(Clone, Copy)]
+pub(super) struct BoxBlock<'a, const D: usize> {
+    pub lo: &'a SVector<f64, D>,
+    pub hi: &'a SVector<f64, D>,
+    pub value: &'a SVector<f64, D>,
+    pub zl: &'a SVector<f64, D>,
+    pub zu: &'a SVector<f64, D>,
+}
+
+/// Running sums of the complementarity pass.
+pub(super) struct Products<F: FnMut(f64)> {
+    /// Receives every product `distance * multiplier`.
+    pub product: F,
+    /// Sum of the bound multipliers.
+    pub sum: f64,
+    /// Number of finite bounds.
+    pub count: usize,
+}
+
+/// The step limits and barrier slope that the direction pass accumulates.
+pub(super) struct StepLimits {
+    pub alpha_primal: f64,
+    pub alpha_dual: f64,
+    pub slope: f64,
+    pub tau: f64,
+}
+
+impl StepLimits {
+    /// Fraction to the boundary: `value + a step >= (1 - tau) value`.
+    #[inline]
+    pub fn limit(tau: f64, a: &mut f64, value: f64, step: f64) {
+        if step < 0.0 {
+            *a = a.min(-tau * value / step);
+        }
+    }
+}
+
+impl<const D: usize> BoxBlock<'_, D> {
+    /// Pushes each `distance * multiplier` and sums the multipliers.
+    #[inline]
+    pub fn products<F: FnMut(f64)>(&self, out: &mut Products<F>) {
+        for i in 0..D {
+            if self.lo[i].is_finite() {
+                (out.product)((self.value[i] - self.lo[i]) * self.zl[i]);
+                out.sum += self.zl[i];
+                out.count += 1;
+            }
+            if self.hi[i].is_finite() {
+                (out.product)((self.hi[i] - self.value[i]) * self.zu[i]);
+                out.sum += self.zu[i];
+                out.count += 1;
+            }
+        }
+    }
+
+    /// Adds the barrier terms: `z / d` on the Hessian's diagonal, `-+ mu / d` on the
+    /// gradient.
+    #[inline]
+    pub fn condense(&self, mu: f64, hess: &mut SMatrix<f64, D, D>, grad: &mut SVector<f64, D>) {
+        for i in 0..D {
+            if self.lo[i].is_finite() {
+                let d = self.value[i] - self.lo[i];
+                hess[(i, i)] += self.zl[i] / d;
+                grad[i] -= mu / d;
+            }
+            if self.hi[i].is_finite() {
+                let d = self.hi[i] - self.value[i];
+                hess[(i, i)] += self.zu[i] / d;
+                grad[i] += mu / d;
+            }
+        }
+    }
+
+    /// The bound multipliers' steps for the primal `step` (0 for an infinite bound), their
+    /// contribution to the barrier slope, and the fraction-to-the-boundary limits.
+    #[inline]
+    pub fn directions(
+        &self,
+        step: &SVector<f64, D>,
+        mu: f64,
+        dzl: &mut SVector<f64, D>,
+        dzu: &mut SVector<f64, D>,
+        out: &mut StepLimits,
+    ) {
+        let tau = out.tau;
+        for i in 0..D {
+            let dv = step[i];
+            dzl[i] = 0.0;
+            dzu[i] = 0.0;
+            if self.lo[i].is_finite() {
+                let d = self.value[i] - self.lo[i];
+                let z = self.zl[i];
+                dzl[i] = mu / d - z - z / d * dv;
+                out.slope -= mu * dv / d;
+                StepLimits::limit(tau, &mut out.alpha_primal, d, dv);
+                StepLimits::limit(tau, &mut out.alpha_dual, z, dzl[i]);
+            }
+            if self.hi[i].is_finite() {
+                let d = self.hi[i] - self.value[i];
+                let z = self.zu[i];
+                dzu[i] = mu / d - z + z / d * dv;
+                out.slope += mu * dv / d;
+                StepLimits::limit(tau, &mut out.alpha_primal, d, -dv);
+                StepLimits::limit(tau, &mut out.alpha_dual, z, dzu[i]);
+            }
+        }
+    }
+}
+
+/// Pushes the distance of `value` to each finite bound into the log-barrier sum.
+#[inline]
+pub(super) fn log_distances<const D: usize>(
+    lo: &SVector<f64, D>,
+    hi: &SVector<f64, D>,
+    value: &SVector<f64, D>,
+    log: &mut LogSum,
+) {
+    for i in 0..D {
+        if lo[i].is_finite() {
+            log.push(value[i] - lo[i]);
+        }
+        if hi[i].is_finite() {
+            log.push(hi[i] - value[i]);
+        }
+    }
+}
+
+/// Moves the bound multipliers by `alpha_dual` times their steps and keeps each within
+/// `clamp(z, distance)` of its barrier value, at the new primal `value`.
+#[inline]
+pub(super) fn update_multipliers<const D: usize>(
+    lo: &SVector<f64, D>,
+    hi: &SVector<f64, D>,
+    value: &SVector<f64, D>,
+    (zl, zu): (&mut SVector<f64, D>, &mut SVector<f64, D>),
+    (dzl, dzu): (&SVector<f64, D>, &SVector<f64, D>),
+    alpha_dual: f64,
+    clamp: impl Fn(f64, f64) -> f64,
+) {
+    for i in 0..D {
+        if lo[i].is_finite() {
+            let z = zl[i] + alpha_dual * dzl[i];
+            zl[i] = clamp(z, value[i] - lo[i]);
+        }
+        if hi[i].is_finite() {
+            let z = zu[i] + alpha_dual * dzu[i];
+            zu[i] = clamp(z, hi[i] - value[i]);
+        }
+    }
+}
