@@ -36,6 +36,11 @@ solved cold from --state. The output gives the solver status, the objective, the
 the KKT residuals (stationarity, feasibility, complementarity; unscaled infinity norms) and
 the N + 1 planned states and N planned controls.
 
+Angle states (the unicycle's theta) are planned from their value in (-pi, pi]. A state exactly
+on one of the MPC's state bounds gets that bound relaxed by 1e-8 relative, with a note: the
+interior-point solver needs room inside the bounds, and from a bound the first step may have
+none (py on its upper bound with heading 0 stays there whatever the controls).
+
 Exit codes: 0 converged, 1 the solver did not converge (the result is still printed),
 2 bad input (scenario, a state that is not 3 finite numbers, outside the MPC's state bounds
 or inside an obstacle).

@@ -37,7 +37,7 @@ pub(super) struct StepLimits {
 
 impl StepLimits {
     /// Fraction to the boundary: `value + a step >= (1 - tau) value`.
-    #[inline]
+    #[inline(always)]
     pub fn limit(tau: f64, a: &mut f64, value: f64, step: f64) {
         if step < 0.0 {
             *a = a.min(-tau * value / step);
@@ -47,7 +47,7 @@ impl StepLimits {
 
 impl<const D: usize> BoxBlock<'_, D> {
     /// Pushes each `distance * multiplier` and sums the multipliers.
-    #[inline]
+    #[inline(always)]
     pub fn products<F: FnMut(f64)>(&self, out: &mut Products<F>) {
         for i in 0..D {
             if self.lo[i].is_finite() {
@@ -65,7 +65,7 @@ impl<const D: usize> BoxBlock<'_, D> {
 
     /// Adds the barrier terms: `z / d` on the Hessian's diagonal, `-+ mu / d` on the
     /// gradient.
-    #[inline]
+    #[inline(always)]
     pub fn condense(&self, mu: f64, hess: &mut SMatrix<f64, D, D>, grad: &mut SVector<f64, D>) {
         for i in 0..D {
             if self.lo[i].is_finite() {
@@ -83,7 +83,7 @@ impl<const D: usize> BoxBlock<'_, D> {
 
     /// The bound multipliers' steps for the primal `step` (0 for an infinite bound), their
     /// contribution to the barrier slope, and the fraction-to-the-boundary limits.
-    #[inline]
+    #[inline(always)]
     pub fn directions(
         &self,
         step: &SVector<f64, D>,
@@ -118,7 +118,7 @@ impl<const D: usize> BoxBlock<'_, D> {
 }
 
 /// Pushes the distance of `value` to each finite bound into the log-barrier sum.
-#[inline]
+#[inline(always)]
 pub(super) fn log_distances<const D: usize>(
     lo: &SVector<f64, D>,
     hi: &SVector<f64, D>,
@@ -137,7 +137,7 @@ pub(super) fn log_distances<const D: usize>(
 
 /// Moves the bound multipliers by `alpha_dual` times their steps and keeps each within
 /// `clamp(z, distance)` of its barrier value, at the new primal `value`.
-#[inline]
+#[inline(always)]
 pub(super) fn update_multipliers<const D: usize>(
     lo: &SVector<f64, D>,
     hi: &SVector<f64, D>,
