@@ -133,8 +133,8 @@ fn check_against_kalman(startup: &str, first: usize, p_first: Matrix2<f64>) {
 
 #[test]
 fn on_a_linear_scenario_with_the_growing_start_up_the_bound_is_the_kalman_covariance() {
-    let p0 = Matrix2::from_diagonal(&Vector2::from(PRIOR_STD.map(|v| v * v)));
-    check_against_kalman("growing", 0, p0);
+    // The truth starts at the prior mean, so the bound starts from the known start.
+    check_against_kalman("growing", 0, Matrix2::zeros());
 }
 
 #[test]
@@ -144,9 +144,20 @@ fn with_the_seed_start_up_the_bound_starts_from_the_truth_known_at_the_last_know
 
 #[test]
 fn the_ekf_on_the_seed_scenario_is_not_below_the_bound() {
+    ekf_on_the_seed_is_not_below_the_bound(Startup::Seed);
+}
+
+/// With the growing start-up the estimators start at the truth: a bound from the prior's
+/// covariance instead of the known start was beaten by 10-30 %, which this catches.
+#[test]
+fn the_ekf_on_the_seed_task_with_the_growing_start_up_is_not_below_the_bound() {
+    ekf_on_the_seed_is_not_below_the_bound(Startup::Growing);
+}
+
+fn ekf_on_the_seed_is_not_below_the_bound(startup: Startup) {
     let mut s = Scenario::builtin("seed").unwrap();
     s.estimator.kind = EstimatorKind::Ekf;
-    assert_eq!(s.estimator.startup, Startup::Seed);
+    s.estimator.startup = startup;
     let bound: &montecarlo::BoundFn = &montecarlo::cramer_rao_bound;
     let options = Options {
         jobs: 1,

@@ -10,9 +10,12 @@
 //! (the times an estimator produced the estimate, and the final one), so that
 //! RMSE / bound is the estimator's distance to the limit.
 //!
-//! The bound starts from the estimator's own prior:
-//! - **growing start-up**: at time 0 from `P0 = diag(prior_std^2)`, absorbing the first
-//!   measurement as a noisy one (the estimators treat it so);
+//! The bound starts from what the estimator is given about the start:
+//! - **growing start-up**: the loop starts the truth at the scenario's `start`, which is also
+//!   the estimator's prior mean, so the initial state is known exactly and the bound starts
+//!   at time 0 from `P0 = 0`. (Starting from `diag(prior_std^2)` would describe a start drawn
+//!   from the prior; with the prior mean equal to the truth the estimators beat that
+//!   "bound", by 10-30 % on the seed task.)
 //! - **seed start-up**: the truth is known until time `horizon - 1` (the loop hands it to
 //!   the estimator), so the bound starts there from `P = 0` and the first measurement it
 //!   absorbs is the first noisy one, at time `horizon`.
@@ -113,12 +116,8 @@ impl ModelVisitor for Visitor<'_> {
         } else {
             0
         };
-        let (first, prior) = if known > 0 {
-            (known - 1, SMatrix::<f64, NX, NX>::zeros())
-        } else {
-            let var = arr::<NX>(&s.estimator.prior_std).map(|v| v * v);
-            (0, SMatrix::from_diagonal(&var.into()))
-        };
+        // The truth starts at the estimator's prior mean: the initial state is known.
+        let (first, prior) = (known.saturating_sub(1), SMatrix::<f64, NX, NX>::zeros());
         let counted: Vec<bool> = (first..=big_k)
             .map(|k| match r.steps.get(k) {
                 Some(st) => st.estimator.is_some(),
