@@ -35,12 +35,10 @@ fn steps(path: &std::path::Path) -> (String, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-#[test]
-fn the_equation_unicycle_reproduces_the_built_in_one() {
-    let cwd = fresh_dir("equations_unicycle");
-    let seed = recede::scenario::builtin_toml("workshop").unwrap();
-    fs::write(cwd.join("eq.toml"), with_table(seed, UNICYCLE)).unwrap();
-    for (scenario, out) in [("workshop", "builtin"), ("eq.toml", "equations")] {
+/// Runs `builtin` (a preset) and the scenario file `file` in `cwd` and checks that their
+/// `steps.csv` agree to 1e-9 in every column but wall-clock times and iteration counts.
+fn assert_same_run(cwd: &std::path::Path, builtin: &str, file: &str) {
+    for (scenario, out) in [(builtin, "builtin"), (file, "equations")] {
         success(&recede(
             &cwd,
             &[
@@ -75,7 +73,90 @@ fn the_equation_unicycle_reproduces_the_built_in_one() {
             assert!(d <= 1e-9, "{}: {x} vs {y}", names[k]);
         }
     }
-    eprintln!("largest difference: {worst:e}");
+    eprintln!("{file} vs {builtin}: largest difference {worst:e}");
+}
+
+#[test]
+fn the_equation_unicycle_reproduces_the_built_in_one() {
+    let cwd = fresh_dir("equations_unicycle");
+    let seed = recede::scenario::builtin_toml("workshop").unwrap();
+    fs::write(cwd.join("eq.toml"), with_table(seed, UNICYCLE)).unwrap();
+    assert_same_run(&cwd, "workshop", "eq.toml");
+}
+
+/// The shipped `docs/scenarios/unicycle-discrete.toml`.
+fn discrete_file() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/scenarios/unicycle-discrete.toml")
+}
+
+#[test]
+fn the_unicycle_as_a_discrete_map_reproduces_the_seed() {
+    let cwd = fresh_dir("equations_discrete_seed");
+    fs::copy(discrete_file(), cwd.join("discrete.toml")).unwrap();
+    // The seed runs the built-in unicycle with the Euler rule; the file writes that rule
+    // as next = [...] equations with dt as a parameter.
+    assert_same_run(&cwd, "seed", "discrete.toml");
+}
+
+/// The workshop with the unicycle's Euler map over its dt = 0.2 as `next` equations.
+const UNICYCLE_MAP: &str = r#"
+[model]
+kind = "equations"
+states = ["px", "py", "theta"]
+controls = ["v", "omega"]
+parameters = { dt = 0.2 }
+next = ["px + v*cos(theta)*dt", "py + v*sin(theta)*dt", "theta + omega*dt"]
+angles = ["theta"]
+pose = { x = "px", y = "py", heading = "theta" }
+"#;
+
+/// Runs `recede run` on the workshop with `table` as its model and returns the error.
+fn refused(name: &str, table: &str, edit: impl Fn(String) -> String) -> String {
+    let cwd = fresh_dir(name);
+    let seed = recede::scenario::builtin_toml("workshop").unwrap();
+    fs::write(cwd.join("bad.toml"), edit(with_table(seed, table))).unwrap();
+    bad_input(&recede(
+        &cwd,
+        &["run", "--scenario", "bad.toml", "--no-plots"],
+    ))
+}
+
+#[test]
+fn bad_discrete_equations_name_the_field_the_equation_and_the_column() {
+    let same = |t: String| t;
+    // The map with the workshop's own numbers runs (the cases below differ by one edit).
+    let cwd = fresh_dir("equations_next_ok");
+    let seed = recede::scenario::builtin_toml("workshop").unwrap();
+    fs::write(cwd.join("ok.toml"), with_table(seed, UNICYCLE_MAP)).unwrap();
+    success(&recede(
+        &cwd,
+        &["run", "--scenario", "ok.toml", "--no-plots", "--no-timing", "--out", "ok"],
+    ));
+
+    let two = UNICYCLE_MAP.replace(", \"theta + omega*dt\"]", "]");
+    let err = refused("equations_next_count", &two, same);
+    assert!(
+        err.contains("model.next: 3 states but 2 next equations"),
+        "{err}"
+    );
+    let typo = UNICYCLE_MAP.replace("theta + omega*dt", "theta + omegaa*dt");
+    let err = refused("equations_next_symbol", &typo, same);
+    assert!(
+        err.contains("model.next[2] (\"theta + omegaa*dt\"), column 9: unknown symbol 'omegaa'"),
+        "{err}"
+    );
+    let both = UNICYCLE_MAP.replace("next =", "rhs = [\"v\", \"v\", \"omega\"]\nnext =");
+    let err = refused("equations_next_and_rhs", &both, same);
+    assert!(
+        err.contains("model.next: give either rhs (continuous) or next (discrete), not both"),
+        "{err}"
+    );
+    let rk4 = |t: String| t.replacen("integrator = \"euler\"", "integrator = \"rk4\"", 1);
+    let err = refused("equations_next_rk4", UNICYCLE_MAP, rk4);
+    assert!(
+        err.contains("integrator: is \"rk4\" but the model is discrete"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -93,22 +174,6 @@ fn an_unknown_symbol_names_the_field_the_equation_and_the_column() {
     ));
     assert!(
         err.contains("model.rhs[2] (\"omega/L\"), column 7: unknown symbol 'L'"),
-        "{err}"
-    );
-}
-
-#[test]
-fn discrete_equations_are_refused_with_a_reason() {
-    let cwd = fresh_dir("equations_next");
-    let seed = recede::scenario::builtin_toml("workshop").unwrap();
-    let text = with_table(seed, &UNICYCLE.replace("rhs =", "next ="));
-    fs::write(cwd.join("next.toml"), text).unwrap();
-    let err = bad_input(&recede(
-        &cwd,
-        &["run", "--scenario", "next.toml", "--no-plots"],
-    ));
-    assert!(
-        err.contains("model.next: discrete equation models are not supported"),
         "{err}"
     );
 }

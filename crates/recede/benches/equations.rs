@@ -69,7 +69,7 @@ fn pendulum_spec() -> EquationModelSpec {
 
 /// The seed MPC over `model`, warmed up by 20 closed-loop steps from [0.3, 0.2, 0]; returns
 /// the controller and the state of step 20.
-fn warm_mpc<M: Dynamics<3, 2> + Clone>(model: M) -> (TrackingMpc<M, 3, 2>, [f64; 3]) {
+fn warm_mpc<M: Dynamics<3, 2> + Clone>(model: M) -> (TrackingMpc<Discretized<M>, 3, 2>, [f64; 3]) {
     let d = Discretized::new(model, 0.1, Integrator::Euler);
     let mut ocp = TrackingOcp::new(
         d.clone(),

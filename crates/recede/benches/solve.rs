@@ -6,7 +6,7 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use recede::estimator::Estimator;
-use recede::model::Unicycle;
+use recede::model::{Discretized, Unicycle};
 use recede::noise::{NoiseChannels, NoiseSource};
 use recede::scenario::build::{mhe as build_mhe, mpc as build_mpc_for, sensors};
 use recede::scenario::run;
@@ -34,7 +34,7 @@ fn build_mpc(
     s: &Scenario,
     settings: SolverSettings,
 ) -> Result<recede::mpc::SeedMpc, recede::solver::SettingsError> {
-    build_mpc_for(Unicycle, s, settings)
+    build_mpc_for(Discretized::new(Unicycle, s.dt, s.integrator), s, settings)
 }
 
 fn arr3(v: &[f64]) -> [f64; 3] {
@@ -97,8 +97,8 @@ fn mhe(c: &mut Criterion) {
     let mid = out.steps.len() / 2;
     // Replay the loop's estimator inputs up to `mid`, then time the next update.
     let build = |upto: usize| {
-        let mut e = build_mhe::<Unicycle, 3, 2>(
-            Unicycle,
+        let mut e = build_mhe::<_, 3, 2>(
+            Discretized::new(Unicycle, scenario.dt, scenario.integrator),
             sensors(&scenario),
             &scenario,
             SolverSettings::default(),

@@ -18,7 +18,7 @@ mod support {
     pub mod cart_pendulum;
 }
 
-use recede::model::Unicycle;
+use recede::model::{Discretized, Unicycle};
 use recede::noise::{NoiseChannels, NoiseSource};
 use recede::ocp::Ocp;
 use recede::scenario::build::mpc as build_mpc;
@@ -71,7 +71,12 @@ fn recede_cold_mpc(n: usize, repeats: usize) -> (f64, usize) {
     let mut scenario = Scenario::builtin("seed").expect("built-in seed");
     scenario.mpc.horizon = n;
     let mut mpc =
-        build_mpc::<Unicycle, 3, 2>(Unicycle, &scenario, SolverSettings::default()).expect("mpc");
+        build_mpc::<_, 3, 2>(
+            Discretized::new(Unicycle, scenario.dt, scenario.integrator),
+            &scenario,
+            SolverSettings::default(),
+        )
+        .expect("mpc");
     let mut times = Vec::new();
     let mut iterations = 0;
     for _ in 0..repeats {

@@ -25,7 +25,7 @@
 //! assert!((x[0] - 1.0).abs() < 0.2 && (x[1] - 1.0).abs() < 0.2);
 //! ```
 
-use crate::model::{Dynamics, Unicycle};
+use crate::model::{Discretized, StepModel, Unicycle};
 use crate::ocp::{Ocp, ProblemDataError, TrackingOcp};
 use crate::solver::{Iterate, SettingsError, SolveInfo, Solver, SolverSettings};
 
@@ -46,8 +46,8 @@ pub trait RecedingProblem<const NX: usize, const NU: usize>: Ocp<NX, NU> {
     ) -> Result<(), ProblemDataError>;
 }
 
-impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> RecedingProblem<NX, NU>
-    for TrackingOcp<M, NX, NU>
+impl<F: StepModel<NX, NU>, const NX: usize, const NU: usize> RecedingProblem<NX, NU>
+    for TrackingOcp<F, NX, NU>
 {
     fn set_initial_state(&mut self, x: [f64; NX]) {
         self.initial_state = x;
@@ -63,11 +63,12 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> RecedingProblem<NX, 
     }
 }
 
-/// The MPC over the built-in tracking problem of model `M`.
-pub type TrackingMpc<M, const NX: usize, const NU: usize> = Mpc<TrackingOcp<M, NX, NU>, NX, NU>;
+/// The MPC over the built-in tracking problem of the discrete model `F` (continuous
+/// dynamics `M` as `Discretized<M>`).
+pub type TrackingMpc<F, const NX: usize, const NU: usize> = Mpc<TrackingOcp<F, NX, NU>, NX, NU>;
 
-/// The seed's MPC: the unicycle's tracking problem.
-pub type SeedMpc = TrackingMpc<Unicycle, 3, 2>;
+/// The seed's MPC: the tracking problem of the unicycle, discretised.
+pub type SeedMpc = TrackingMpc<Discretized<Unicycle>, 3, 2>;
 
 /// The outcome of one controller step.
 #[derive(Debug, Clone, Copy, PartialEq)]

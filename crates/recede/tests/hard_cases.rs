@@ -25,7 +25,7 @@ const MODEL: Discretized<Unicycle> = Discretized {
 };
 
 /// The seed's MPC problem over `horizon` steps from `x0`.
-fn seed_mpc(horizon: usize, x0: [f64; 3]) -> TrackingOcp<Unicycle, 3, 2> {
+fn seed_mpc(horizon: usize, x0: [f64; 3]) -> TrackingOcp<Discretized<Unicycle>, 3, 2> {
     let mut ocp = TrackingOcp::new(
         MODEL,
         horizon,
@@ -40,7 +40,7 @@ fn seed_mpc(horizon: usize, x0: [f64; 3]) -> TrackingOcp<Unicycle, 3, 2> {
     ocp
 }
 
-fn solve_mpc(ocp: &TrackingOcp<Unicycle, 3, 2>) -> (SolveStatus, Duration) {
+fn solve_mpc(ocp: &TrackingOcp<Discretized<Unicycle>, 3, 2>) -> (SolveStatus, Duration) {
     let mut solver = Solver::<3, 2>::new(
         ocp.initial_state.len().max(20),
         0,

@@ -16,7 +16,7 @@ use recede::model::equations::{
 };
 use recede::model::{
     measure, Discretized, Dynamics, Integrator, Measurement, RangeBearing, RhsDerivatives, Scalar,
-    Unicycle,
+    StepModel, Unicycle,
 };
 use recede::mpc::Mpc;
 use recede::ocp::{Bounds, TrackingOcp};
@@ -165,7 +165,11 @@ fn pendulum_equations_match_the_same_model_in_rust() {
 /// The seed MPC (T = 0.1, N = 30, Euler, Q = diag(1, 5, 0.5), R = diag(0.05, 0.05), speed
 /// and turn-rate bounds) driving the robot from [0.3, 0.2, 0] for 50 steps.
 fn seed_loop<M: Dynamics<3, 2> + Clone>(model: M) -> Vec<([f64; 3], [f64; 2])> {
-    let d = Discretized::new(model, 0.1, Integrator::Euler);
+    seed_loop_of(Discretized::new(model, 0.1, Integrator::Euler))
+}
+
+/// [`seed_loop`] over a discrete model `d` (the plant and the MPC's model).
+fn seed_loop_of<F: StepModel<3, 2> + Clone>(d: F) -> Vec<([f64; 3], [f64; 2])> {
     let mut ocp = TrackingOcp::new(
         d.clone(),
         30,
@@ -189,10 +193,10 @@ fn seed_loop<M: Dynamics<3, 2> + Clone>(model: M) -> Vec<([f64; 3], [f64; 2])> {
     out
 }
 
-#[test]
-fn unicycle_equations_give_the_builtin_closed_loop_trajectory() {
-    let eq = EquationDynamics::<3, 2>::new(&unicycle_spec()).unwrap();
-    let (a, b) = (seed_loop(eq), seed_loop(Unicycle));
+/// The largest difference between two loops' states and controls, checked `<= 1e-9` at
+/// every step.
+fn loop_difference(a: &[([f64; 3], [f64; 2])], b: &[([f64; 3], [f64; 2])]) -> f64 {
+    assert_eq!(a.len(), b.len());
     let mut worst = 0.0_f64;
     for (k, ((xa, ua), (xb, ub))) in a.iter().zip(&b).enumerate() {
         for i in 0..3 {
@@ -206,7 +210,135 @@ fn unicycle_equations_give_the_builtin_closed_loop_trajectory() {
     // The loop goes somewhere: the robot has moved well towards the goal.
     let last = a.last().unwrap().0;
     assert!(last[0] > 1.5 && last[1] > 1.5, "{last:?}");
+    worst
+}
+
+#[test]
+fn unicycle_equations_give_the_builtin_closed_loop_trajectory() {
+    let eq = EquationDynamics::<3, 2>::new(&unicycle_spec()).unwrap();
+    let worst = loop_difference(&seed_loop(eq), &seed_loop(Unicycle));
     eprintln!("equation vs built-in unicycle over 50 steps: max diff {worst:.1e}");
+}
+
+/// The seed's unicycle as its Euler map over `T = 0.1`, written as `next` equations.
+fn unicycle_map_spec() -> EquationModelSpec {
+    EquationModelSpec {
+        equations: Equations::Next(names(&[
+            "px + v*cos(theta)*T",
+            "py + v*sin(theta)*T",
+            "theta + omega*T",
+        ])),
+        parameters: vec![("T".into(), 0.1)],
+        ..unicycle_spec()
+    }
+}
+
+#[test]
+fn the_unicycle_as_a_next_map_gives_the_builtin_euler_closed_loop_trajectory() {
+    let map = EquationMap::<3, 2>::new(&unicycle_map_spec()).unwrap();
+    // The map carries the names, the angle and the pose the loop and the records read.
+    assert_eq!(StepModel::angle_states(&map), [false, false, true]);
+    assert_eq!(StepModel::state_names(&map), ["px", "py", "theta"]);
+    assert_eq!(StepModel::control_names(&map), ["v", "omega"]);
+    assert_eq!(
+        StepModel::planar_pose(&map),
+        Some(recede::model::PlanarPose {
+            x: 0,
+            y: 1,
+            heading: Some(2)
+        })
+    );
+    // The MPC over the map (no hand-written derivatives: dual numbers through the tape)
+    // against the built-in unicycle (hand-written derivatives) with the Euler rule.
+    let worst = loop_difference(&seed_loop_of(map), &seed_loop(Unicycle));
+    eprintln!("next-equation vs built-in Euler unicycle over 50 steps: max diff {worst:.1e}");
+}
+
+/// The finite-horizon LQR of `x+ = A x + B u` with cost `sum_{k<N} x'Qx + u'Ru + x_N'Qf x_N`,
+/// by the backward Riccati recursion: the gains `K_k` (`u_k = -K_k x_k`), `k = 0..N`.
+fn riccati_gains(
+    a: SMatrix<f64, 2, 2>,
+    b: SMatrix<f64, 2, 1>,
+    q: SMatrix<f64, 2, 2>,
+    r: SMatrix<f64, 1, 1>,
+    qf: SMatrix<f64, 2, 2>,
+    n: usize,
+) -> Vec<SMatrix<f64, 1, 2>> {
+    let mut p = qf;
+    let mut gains = vec![SMatrix::<f64, 1, 2>::zeros(); n];
+    for k in (0..n).rev() {
+        let s = r + b.transpose() * p * b;
+        let kk = s.try_inverse().unwrap() * b.transpose() * p * a;
+        p = q + a.transpose() * p * a - a.transpose() * p * b * kk;
+        gains[k] = kk;
+    }
+    gains
+}
+
+#[test]
+fn a_linear_next_map_through_the_mpc_is_the_riccati_solution() {
+    // A sampled double integrator, exact over T = 0.1 for a constant acceleration.
+    let t = 0.1;
+    let spec = EquationModelSpec {
+        states: names(&["p", "v"]),
+        controls: names(&["acc"]),
+        parameters: vec![("T".into(), t)],
+        equations: Equations::Next(names(&["p + T*v + 0.5*T^2*acc", "v + T*acc"])),
+        angles: vec![],
+        pose: None,
+    };
+    let map = EquationMap::<2, 1>::new(&spec).unwrap();
+    let (q, r, qf, n) = ([1.0, 0.5], [0.1], [2.0, 1.0], 15);
+    let mut ocp = TrackingOcp::new(map.clone(), n, [0.0; 2], [0.0], q, r);
+    ocp.terminal_weight = qf;
+    let mut mpc = Mpc::new(ocp, SolverSettings::default()).unwrap();
+
+    let a = SMatrix::<f64, 2, 2>::new(1.0, t, 0.0, 1.0);
+    let b = SMatrix::<f64, 2, 1>::new(0.5 * t * t, t);
+    let gains = riccati_gains(
+        a,
+        b,
+        SMatrix::from_diagonal(&q.into()),
+        SMatrix::from_diagonal(&r.into()),
+        SMatrix::from_diagonal(&qf.into()),
+        n,
+    );
+    // The map is the linear system.
+    let (x, u) = ([0.7, -0.3], [2.0]);
+    let lin = a * SMatrix::<f64, 2, 1>::from(x) + b * u[0];
+    let next = map.step(&x, &u);
+    assert!((next[0] - lin[0]).abs() < 1e-15 && (next[1] - lin[1]).abs() < 1e-15);
+
+    // The first plan: the whole predicted trajectory is the LQR's.
+    let mut x = [1.0, 0.5];
+    let step = mpc.step(x);
+    assert!(step.info.status.is_converged(), "{:?}", step.info);
+    let (states, controls) = (mpc.predicted_states(), mpc.planned_controls());
+    let mut xk = SMatrix::<f64, 2, 1>::from(x);
+    let mut worst = 0.0_f64;
+    for k in 0..n {
+        let uk = -(gains[k] * xk)[0];
+        worst = worst.max((controls[k][0] - uk).abs());
+        xk = a * xk + b * uk;
+        worst = worst.max((states[k + 1][0] - xk[0]).abs());
+        worst = worst.max((states[k + 1][1] - xk[1]).abs());
+    }
+    assert!(worst < 1e-6, "plan vs Riccati: {worst:e}");
+    // Receding horizon on the map itself: every step applies the first gain.
+    for k in 0..20 {
+        let step = mpc.step(x);
+        assert!(step.info.status.is_converged(), "step {k}: {:?}", step.info);
+        let want = -(gains[0] * SMatrix::<f64, 2, 1>::from(x))[0];
+        assert!(
+            (step.control[0] - want).abs() < 1e-6,
+            "step {k}: {} vs {want}",
+            step.control[0]
+        );
+        x = map.step(&x, &step.control);
+    }
+    // The stabilising gain brings it towards the origin.
+    assert!(x[0].hypot(x[1]) < 1.0f64.hypot(0.5), "{x:?}");
+    eprintln!("linear map: plan vs Riccati {worst:.1e}");
 }
 
 #[test]

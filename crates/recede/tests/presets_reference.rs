@@ -4,15 +4,15 @@
 //! - the closed loop replayed with the recorded noise follows IPOPT's loop to 1e-6 at every
 //!   step (truth, estimate, commanded control), every solve converged;
 //! - a few of the loop's MHE windows (the first, the first that slides, one later), each
-//!   rebuilt as an `EstimationOcp` of the preset's model and sensors and solved from IPOPT's
+//!   rebuilt as an `MheProblem` of the preset's model and sensors and solved from IPOPT's
 //!   initial guess, reach IPOPT's optimum to 1e-6.
 
 #[path = "common/replay.rs"]
 mod replay;
 
-use recede::model::{Discretized, Dynamics};
+use recede::model::StepModel;
 use recede::noise::NoiseSource;
-use recede::ocp::{Bounds, EstimationOcp};
+use recede::ocp::{Bounds, MheProblem};
 use recede::scenario::build::{sensors, visit_model, ModelVisitor};
 use recede::scenario::{build, run, Scenario};
 use recede::sim::SimError;
@@ -136,14 +136,14 @@ impl ModelVisitor for SolveWindow<'_> {
     /// The worst deviation from IPOPT's states and controls, and the objective's.
     type Output = (f64, f64);
 
-    fn visit<M, const NX: usize, const NU: usize>(self, model: M) -> Result<(f64, f64), SimError>
+    fn visit<F, const NX: usize, const NU: usize>(self, model: F) -> Result<(f64, f64), SimError>
     where
-        M: Dynamics<NX, NU> + Clone + Send + 'static,
+        F: StepModel<NX, NU> + Clone + Send + 'static,
     {
         let (s, w) = (self.scenario, self.window);
         let e = &s.estimator;
-        let mut ocp = EstimationOcp::new(
-            Discretized::new(model, s.dt, s.integrator),
+        let mut ocp = MheProblem::new(
+            model,
             sensors(s),
             &s.measurement_weight(),
             arr(&s.control_noise_weight()),

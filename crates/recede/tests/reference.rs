@@ -157,7 +157,7 @@ fn assert_matches(case: &Case, solver: &Solver<3, 2>, info: &SolveInfo, tol: f64
     );
 }
 
-fn tracking(case: &Case) -> TrackingOcp<Unicycle, 3, 2> {
+fn tracking(case: &Case) -> TrackingOcp<Discretized<Unicycle>, 3, 2> {
     let model = Discretized::new(Unicycle, case.dt, case.integrator);
     let x_ref = case.state_ref.clone().unwrap();
     let u_ref = case.control_ref.clone().unwrap();

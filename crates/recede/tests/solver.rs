@@ -214,7 +214,7 @@ fn active_bounds_are_respected_and_met() {
     assert!(info.kkt.complementarity < 1e-7);
 }
 
-fn seed_mpc(x0: [f64; 3]) -> TrackingOcp<Unicycle, 3, 2> {
+fn seed_mpc(x0: [f64; 3]) -> TrackingOcp<Discretized<Unicycle>, 3, 2> {
     let model = Discretized::new(Unicycle, 0.1, Integrator::Euler);
     let mut ocp = TrackingOcp::new(
         model,

@@ -10,7 +10,7 @@ use recede::ocp::{Bounds, Ocp, TrackingOcp};
 use recede::solver::{SolveInfo, SolveStatus, Solver, SolverSettings};
 
 /// The seed MPC (reference case `seed_mpc_n300`: IPOPT objective 2185.970904921463).
-fn seed_mpc(n: usize) -> TrackingOcp<Unicycle, 3, 2> {
+fn seed_mpc(n: usize) -> TrackingOcp<Discretized<Unicycle>, 3, 2> {
     let model = Discretized::new(Unicycle, 0.1, Integrator::Euler);
     let mut ocp = TrackingOcp::new(
         model,

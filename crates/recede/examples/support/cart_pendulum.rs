@@ -55,7 +55,7 @@ impl Dynamics<4, 1> for CartPendulum {
 }
 
 /// The acados swing-up problem as a [`TrackingOcp`] (goal: upright at the origin).
-pub fn swing_up() -> TrackingOcp<CartPendulum, 4, 1> {
+pub fn swing_up() -> TrackingOcp<Discretized<CartPendulum>, 4, 1> {
     let model = Discretized::new(CartPendulum, DT, Integrator::Rk4);
     let q = [2e3, 2e3, 2e-2, 2e-2];
     let r = 2e-2;

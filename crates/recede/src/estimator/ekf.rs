@@ -7,28 +7,28 @@
 //! the first one on.
 
 use super::{Estimator, EstimatorStep, FilterFailure, Outcome};
-use crate::ekf::Ekf;
-use crate::model::{Dynamics, Measurement};
+use crate::ekf::ExtendedKalman;
+use crate::model::{Measurement, StepModel};
 use nalgebra::{SMatrix, SVector};
 use std::time::Instant;
 
 /// The EKF in the closed loop.
 #[derive(Debug, Clone)]
-pub struct EkfEstimator<M, H, const NX: usize, const NU: usize> {
-    ekf: Ekf<M, H, NX, NU>,
+pub struct EkfEstimator<F, H, const NX: usize, const NU: usize> {
+    ekf: ExtendedKalman<F, H, NX, NU>,
     prior_variance: [f64; NX],
     growing: bool,
 }
 
-impl<M, H, const NX: usize, const NU: usize> EkfEstimator<M, H, NX, NU>
+impl<F, H, const NX: usize, const NU: usize> EkfEstimator<F, H, NX, NU>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
     H: Measurement<NX>,
 {
     /// The estimator over `ekf`; `prior_variance` is the diagonal covariance it restarts
     /// with while the truth is known, and `growing` whether it also updates with the first
     /// measurement (the growing start-up).
-    pub fn new(ekf: Ekf<M, H, NX, NU>, prior_variance: [f64; NX], growing: bool) -> Self {
+    pub fn new(ekf: ExtendedKalman<F, H, NX, NU>, prior_variance: [f64; NX], growing: bool) -> Self {
         Self {
             ekf,
             prior_variance,
@@ -37,7 +37,7 @@ where
     }
 
     /// The underlying filter.
-    pub fn ekf(&self) -> &Ekf<M, H, NX, NU> {
+    pub fn ekf(&self) -> &ExtendedKalman<F, H, NX, NU> {
         &self.ekf
     }
 
@@ -56,9 +56,9 @@ where
     }
 }
 
-impl<M, H, const NX: usize, const NU: usize> Estimator<NX, NU> for EkfEstimator<M, H, NX, NU>
+impl<F, H, const NX: usize, const NU: usize> Estimator<NX, NU> for EkfEstimator<F, H, NX, NU>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
     H: Measurement<NX>,
 {
     fn name(&self) -> &'static str {

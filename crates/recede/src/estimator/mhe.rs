@@ -1,8 +1,8 @@
 //! The MHE ([`crate::mhe::Mhe`]) as the closed loop's [`Estimator`].
 
 use super::{Estimator, EstimatorStep, Outcome};
-use crate::mhe::Mhe;
-use crate::model::{Dynamics, Measurement, PlanarPose};
+use crate::mhe::MovingHorizon;
+use crate::model::{Measurement, PlanarPose, StepModel};
 use std::collections::VecDeque;
 
 /// A moving-horizon estimator in the closed loop.
@@ -12,8 +12,8 @@ use std::collections::VecDeque;
 /// [`PlanarPose`]) comes from them, the other states from the estimates at those times.
 /// Later solves are warm-started from the previous one.
 #[derive(Debug, Clone)]
-pub struct MheEstimator<M, H, const NX: usize, const NU: usize> {
-    mhe: Mhe<M, H, NX, NU>,
+pub struct MheEstimator<F, H, const NX: usize, const NU: usize> {
+    mhe: MovingHorizon<F, H, NX, NU>,
     /// The estimate at the time of each measurement in the window (for the first guess).
     estimates: VecDeque<[f64; NX]>,
     window: usize,
@@ -21,14 +21,14 @@ pub struct MheEstimator<M, H, const NX: usize, const NU: usize> {
     solved_once: bool,
 }
 
-impl<M, H, const NX: usize, const NU: usize> MheEstimator<M, H, NX, NU>
+impl<F, H, const NX: usize, const NU: usize> MheEstimator<F, H, NX, NU>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
     H: Measurement<NX>,
 {
     /// The estimator over `mhe`, whose window holds `window` controls.
-    pub fn new(mhe: Mhe<M, H, NX, NU>, window: usize) -> Self {
-        let pose = mhe.model().model.planar_pose();
+    pub fn new(mhe: MovingHorizon<F, H, NX, NU>, window: usize) -> Self {
+        let pose = mhe.model().planar_pose();
         Self {
             mhe,
             estimates: VecDeque::with_capacity(window + 2),
@@ -39,7 +39,7 @@ where
     }
 
     /// The underlying MHE.
-    pub fn mhe(&self) -> &Mhe<M, H, NX, NU> {
+    pub fn mhe(&self) -> &MovingHorizon<F, H, NX, NU> {
         &self.mhe
     }
 
@@ -75,9 +75,9 @@ where
     }
 }
 
-impl<M, H, const NX: usize, const NU: usize> Estimator<NX, NU> for MheEstimator<M, H, NX, NU>
+impl<F, H, const NX: usize, const NU: usize> Estimator<NX, NU> for MheEstimator<F, H, NX, NU>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
     H: Measurement<NX>,
 {
     fn name(&self) -> &'static str {

@@ -1,10 +1,13 @@
 //! Discrete-time models: the map `x+ = F(x, u)` over one sample, whether it comes from
 //! continuous dynamics ([`Discretized`]) or is given directly by the user.
 //!
-//! The MHE ([`crate::ocp::EstimationOcp`], [`crate::mhe::Mhe`]) and the EKF
-//! ([`crate::ekf::Ekf`]) take any [`StepModel`]. A model that is discrete by nature (a
-//! chemical reactor with an exact solution, a map learned from data) implements it directly,
-//! with no dummy sample time or control:
+//! Every problem and the closed loop take any [`StepModel`]: the MPC's
+//! [`crate::ocp::TrackingOcp`], the MHE ([`crate::ocp::MheProblem`],
+//! [`crate::mhe::MovingHorizon`]), the EKF ([`crate::ekf::ExtendedKalman`]) and the plant of
+//! [`crate::sim::ClosedLoop`]. Continuous dynamics enter as [`Discretized`]; a model that is
+//! discrete by nature (a chemical reactor with an exact solution, a map learned from data,
+//! `[model] next = [...]` in a scenario file) implements it directly, with no dummy sample
+//! time or control:
 //!
 //! ```
 //! use recede::model::{Scalar, StepModel};
@@ -19,7 +22,7 @@
 //! assert_eq!(Decay.step(&[2.0], &[]), [1.8]);
 //! ```
 
-use super::{Discretized, Dynamics, Scalar, StepDerivatives};
+use super::{Discretized, Dynamics, PlanarPose, Scalar, StepDerivatives};
 use nalgebra::{SMatrix, SVector};
 use num_dual::DualSVec64;
 
@@ -44,6 +47,22 @@ pub trait StepModel<const NX: usize, const NU: usize> {
     fn angle_states(&self) -> [bool; NX] {
         [false; NX]
     }
+
+    /// The states' names (record columns, figure labels); as [`Dynamics::state_names`].
+    fn state_names(&self) -> Vec<String> {
+        (0..NX).map(|i| format!("x{i}")).collect()
+    }
+
+    /// The controls' names (record columns, figure labels); as [`Dynamics::control_names`].
+    fn control_names(&self) -> Vec<String> {
+        (0..NU).map(|i| format!("u{i}")).collect()
+    }
+
+    /// Where the planar position (and heading) sit in the state; as
+    /// [`Dynamics::planar_pose`].
+    fn planar_pose(&self) -> Option<PlanarPose> {
+        None
+    }
 }
 
 impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> StepModel<NX, NU> for Discretized<M> {
@@ -64,6 +83,18 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> StepModel<NX, NU> fo
 
     fn angle_states(&self) -> [bool; NX] {
         self.model.angle_states()
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.model.state_names()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        self.model.control_names()
+    }
+
+    fn planar_pose(&self) -> Option<PlanarPose> {
+        self.model.planar_pose()
     }
 }
 

@@ -26,7 +26,7 @@
 use nalgebra::SMatrix;
 
 use crate::estimation_limit::{posterior_cramer_rao, TrueNoise};
-use crate::model::{Discretized, Dynamics, Measurement};
+use crate::model::{Measurement, StepModel};
 use crate::scenario::build::{try_sensors, visit_model, ModelVisitor};
 use crate::scenario::{Scenario, Startup};
 use crate::sim::{RunRecord, SimError};
@@ -90,12 +90,11 @@ fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
 impl ModelVisitor for Visitor<'_> {
     type Output = Result<Option<BoundTrace>, String>;
 
-    fn visit<M, const NX: usize, const NU: usize>(self, model: M) -> Result<Self::Output, SimError>
+    fn visit<F, const NX: usize, const NU: usize>(self, model: F) -> Result<Self::Output, SimError>
     where
-        M: Dynamics<NX, NU> + Clone + Send + 'static,
+        F: StepModel<NX, NU> + Clone + Send + 'static,
     {
         let (s, r) = (self.scenario, self.record);
-        let model = Discretized::new(model, s.dt, s.integrator);
         let sensors = try_sensors(s).map_err(|e| SimError::Estimator(e.to_string()))?;
         let ny = Measurement::<NX>::outputs(&sensors);
         let big_k = r.steps.len();

@@ -1,22 +1,24 @@
 use super::{
     weighted_sq, Bounds, CircleObstacle, CostDerivatives, Ocp, ProblemDataError, StageHessian,
 };
-use crate::model::{wrap_angle, Discretized, Dynamics, Scalar};
+use crate::model::{wrap_angle, Scalar, StepModel};
 use nalgebra::SMatrix;
 
 /// The MPC problem: track a reference (a goal is a constant one) from a fixed first state.
 ///
 /// `min sum_{k<N} |x_k - xr_k|_Q^2 + |u_k - ur_k|_R^2 + |x_N - xr_N|_{Qf}^2` subject to the
-/// discretised dynamics, `x_0 = xhat`, box bounds and optional round obstacles. The
+/// discrete model `x_{k+1} = F(x_k, u_k)` (any [`StepModel`]: continuous dynamics as
+/// [`Discretized`](crate::model::Discretized), or a map that is discrete by nature),
+/// `x_0 = xhat`, box bounds and optional round obstacles. The
 /// weights are diagonal; the residual of an angle state is wrapped to (-pi, pi].
 /// Everything that changes between solves (first state, reference) is a public field or a
 /// setter and is updated in place. The references are sized by the horizon, so they are
 /// changed only through setters that check their length; the obstacles are checked by
 /// theirs ([`TrackingOcp::set_obstacles`]).
 #[derive(Debug, Clone)]
-pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
-    /// The discretised model.
-    pub model: Discretized<M>,
+pub struct TrackingOcp<F, const NX: usize, const NU: usize> {
+    /// The discrete model `F`.
+    pub model: F,
     /// The fixed first state `xhat`.
     pub initial_state: [f64; NX],
     /// State reference per stage, `N + 1` entries.
@@ -39,17 +41,17 @@ pub struct TrackingOcp<M, const NX: usize, const NU: usize> {
     angles: [bool; NX],
 }
 
-impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> TrackingOcp<M, NX, NU> {
+impl<F: StepModel<NX, NU>, const NX: usize, const NU: usize> TrackingOcp<F, NX, NU> {
     /// A regulation problem to the constant goal `(x_goal, u_goal)` over `horizon` steps.
     pub fn new(
-        model: Discretized<M>,
+        model: F,
         horizon: usize,
         x_goal: [f64; NX],
         u_goal: [f64; NU],
         state_weight: [f64; NX],
         control_weight: [f64; NU],
     ) -> Self {
-        let angles = model.model.angle_states();
+        let angles = model.angle_states();
         Self {
             model,
             initial_state: [0.0; NX],
@@ -174,7 +176,7 @@ impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> TrackingOcp<M, NX, N
     }
 }
 
-impl<M: Dynamics<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for TrackingOcp<M, NX, NU> {
+impl<F: StepModel<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for TrackingOcp<F, NX, NU> {
     fn horizon(&self) -> usize {
         self.control_ref.len()
     }

@@ -4,41 +4,50 @@
 //! The model kind is dispatched on once, here, to a loop monomorphised for its dimensions:
 //! the built-in models come from their list in `model/mod.rs` (one entry per model), so
 //! adding a model is its file plus that entry (code elsewhere reaches the models through
-//! [`visit_model`]).
+//! [`visit_model`]). Everything below the dispatch takes the scenario's *discrete* model
+//! (a [`StepModel`]): a continuous model discretised with the scenario's `dt` and
+//! `integrator`, or an equation model's `next = [...]` map as it is.
 
 use super::components::new_model;
 use super::equations::with_dims;
 use super::{EstimatorKind, ModelConfig, Scenario, SensorConfig, Startup};
-use crate::ekf::Ekf;
+use crate::ekf::ExtendedKalman;
 use crate::estimator::{EkfEstimator, Estimator, MheEstimator};
-use crate::mhe::Mhe;
-use crate::model::equations::EquationDynamics;
+use crate::mhe::MovingHorizon;
+use crate::model::equations::EquationStep;
 use crate::model::{
-    builtin_models, Discretized, Dynamics, Heading, PositionFix, RangeBearing, Sensor, SensorSuite,
+    builtin_models, Discretized, Heading, PositionFix, RangeBearing, Sensor, SensorSuite,
+    StepModel,
 };
 use crate::mpc::{Mpc, TrackingMpc};
 use crate::noise::NoiseSource;
-use crate::ocp::{Bounds, TrackingOcp};
+use crate::ocp::{Bounds, MheProblem, TrackingOcp};
 use crate::sim::{ClosedLoop, LoopConfig, LoopSettings, RunRecord, SimError, Simulation};
 use crate::solver::{SettingsError, SolverSettings};
 
-/// Calls `$body` with `$model` bound to the scenario's model, `$nx` and `$nu` to its
-/// dimensions: one arm per entry of `builtin_models!`. An equation model is dispatched on
-/// its dimensions over the table of [`with_dims`].
+/// Calls `$body` with `$model` bound to the scenario's discrete model, `$nx` and `$nu` to
+/// its dimensions: one arm per entry of `builtin_models!` (discretised with the scenario's
+/// `dt` and `integrator`). An equation model of either kind is one [`EquationStep`],
+/// dispatched on its dimensions over the table of [`with_dims`].
 macro_rules! with_model {
-    ($config:expr, $model:ident, $nx:ident, $nu:ident => $body:expr) => {
-        builtin_models!(match_model!($config, $model, $nx, $nu, $body))
+    ($scenario:expr, $model:ident, $nx:ident, $nu:ident => $body:expr) => {
+        builtin_models!(match_model!($scenario, $model, $nx, $nu, $body))
     };
 }
 
 /// The match of [`with_model`] over the entries of `builtin_models!`.
 macro_rules! match_model {
-    (($config:expr, $model:ident, $nx:ident, $nu:ident, $body:expr)
+    (($scenario:expr, $model:ident, $nx:ident, $nu:ident, $body:expr)
         $($(#[$doc:meta])* $file:ident::$ty:ident = $kind:literal [$n:literal, $m:literal]
-        { $($(#[$pdoc:meta])* $p:ident),* }),* $(,)?) => {
-        match $config {
+        { $($(#[$pdoc:meta])* $p:ident),* }),* $(,)?) => {{
+        let scenario: &Scenario = $scenario;
+        let (dt, integrator) = (scenario.dt, scenario.integrator);
+        match &scenario.model {
             $(ModelConfig::$ty { $($p),* } => {
-                built!(new_model!($ty [$($p),*]), $n, $m, $model, $nx, $nu => $body)
+                built!(
+                    Discretized::new(new_model!($ty [$($p),*]), dt, integrator),
+                    $n, $m, $model, $nx, $nu => $body
+                )
             })*
             ModelConfig::Equations(e) => match e.compile() {
                 Ok(m) => with_dims!(m.num_states(), m.num_controls(), $nx, $nu,
@@ -48,7 +57,7 @@ macro_rules! match_model {
                         super::MAX_EQUATION_CONTROLS
                     ))
                     .into()) => {
-                    match EquationDynamics::<$nx, $nu>::from_model(m) {
+                    match EquationStep::<$nx, $nu>::from_model(m, dt, integrator) {
                         Ok($model) => $body,
                         Err(err) => Err(model_error(err.to_string()).into()),
                     }
@@ -56,7 +65,7 @@ macro_rules! match_model {
                 Err(err) => Err(model_error(err.to_string()).into()),
             },
         }
-    };
+    }};
 }
 
 /// One model of fixed dimensions.
@@ -82,7 +91,7 @@ pub fn build(
     scenario: &Scenario,
     settings: &LoopSettings,
 ) -> Result<Box<dyn Simulation>, SimError> {
-    with_model!(&scenario.model, model, NX, NU => {
+    with_model!(scenario, model, NX, NU => {
         Ok(Box::new(closed_loop::<_, NX, NU>(model, scenario, settings)?))
     })
 }
@@ -102,10 +111,12 @@ pub fn run(
 pub trait ModelVisitor {
     /// What the work produces.
     type Output;
-    /// Does the work on `model`, of `NX` states and `NU` controls.
-    fn visit<M, const NX: usize, const NU: usize>(self, model: M) -> Result<Self::Output, SimError>
+    /// Does the work on the scenario's discrete `model`, of `NX` states and `NU` controls:
+    /// a continuous model already discretised with the scenario's `dt` and `integrator`
+    /// ([`Discretized`]), or a discrete equation model.
+    fn visit<F, const NX: usize, const NU: usize>(self, model: F) -> Result<Self::Output, SimError>
     where
-        M: Dynamics<NX, NU> + Clone + Send + 'static;
+        F: StepModel<NX, NU> + Clone + Send + 'static;
 }
 
 /// Calls `visitor` with the model of `scenario` (which must be valid).
@@ -113,7 +124,7 @@ pub fn visit_model<V: ModelVisitor>(
     scenario: &Scenario,
     visitor: V,
 ) -> Result<V::Output, SimError> {
-    with_model!(&scenario.model, model, NX, NU => visitor.visit::<_, NX, NU>(model))
+    with_model!(scenario, model, NX, NU => visitor.visit::<_, NX, NU>(model))
 }
 
 /// The sensors of `scenario` ([`Scenario::sensor_list`]), reading the model's planar pose.
@@ -180,16 +191,16 @@ pub(super) fn reference<const NX: usize, const NU: usize>(
     }
 }
 
-/// The scenario's MPC for `model`, with its reference at time 0.
-pub fn mpc<M, const NX: usize, const NU: usize>(
-    model: M,
+/// The scenario's MPC for the discrete `model` (a continuous one as
+/// `Discretized::new(model, s.dt, s.integrator)`), with its reference at time 0.
+pub fn mpc<F, const NX: usize, const NU: usize>(
+    model: F,
     s: &Scenario,
     settings: SolverSettings,
-) -> Result<TrackingMpc<M, NX, NU>, SettingsError>
+) -> Result<TrackingMpc<F, NX, NU>, SettingsError>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
 {
-    let model = Discretized::new(model, s.dt, s.integrator);
     let m = &s.mpc;
     let mut ocp = TrackingOcp::new(
         model,
@@ -216,20 +227,20 @@ where
     Mpc::new(ocp, settings)
 }
 
-/// The scenario's MHE for `model` and `sensors` (whatever `estimator.kind` says).
-pub fn mhe<M, const NX: usize, const NU: usize>(
-    model: M,
+/// The scenario's MHE for the discrete `model` and `sensors` (whatever `estimator.kind`
+/// says).
+pub fn mhe<F, const NX: usize, const NU: usize>(
+    model: F,
     sensors: SensorSuite,
     s: &Scenario,
     settings: SolverSettings,
-) -> Result<MheEstimator<M, SensorSuite, NX, NU>, SimError>
+) -> Result<MheEstimator<F, SensorSuite, NX, NU>, SimError>
 where
-    M: Dynamics<NX, NU>,
+    F: StepModel<NX, NU>,
 {
-    let model = Discretized::new(model, s.dt, s.integrator);
     let e = &s.estimator;
     let start: [f64; NX] = arr(&s.start);
-    let mut ocp = crate::ocp::EstimationOcp::new(
+    let mut ocp = MheProblem::new(
         model,
         sensors,
         &s.measurement_weight(),
@@ -242,30 +253,29 @@ where
     if !e.huber.is_empty() {
         ocp.set_losses(&s.measurement_losses()).map_err(to_sim)?;
     }
-    let mut mhe = Mhe::new(ocp, e.horizon, start, settings)?;
+    let mut mhe = MovingHorizon::new(ocp, e.horizon, start, settings)?;
     let arrival = super::arrival_cost(s.arrival_kind(), start, arr(&s.prior_weight()));
     mhe.set_arrival_cost(arrival).map_err(to_sim)?;
     Ok(MheEstimator::new(mhe, e.horizon))
 }
 
-/// The scenario's estimator for `model` and `sensors`.
-pub fn estimator<M, const NX: usize, const NU: usize>(
-    model: M,
+/// The scenario's estimator for the discrete `model` and `sensors`.
+pub fn estimator<F, const NX: usize, const NU: usize>(
+    model: F,
     sensors: SensorSuite,
     s: &Scenario,
     settings: SolverSettings,
 ) -> Result<Box<dyn Estimator<NX, NU> + Send>, SimError>
 where
-    M: Dynamics<NX, NU> + Send + 'static,
+    F: StepModel<NX, NU> + Send + 'static,
 {
     let e = &s.estimator;
     match e.kind {
         EstimatorKind::Mhe => Ok(Box::new(mhe(model, sensors, s, settings)?)),
         EstimatorKind::Ekf => {
-            let model = Discretized::new(model, s.dt, s.integrator);
             let start: [f64; NX] = arr(&s.start);
             let prior_variance: [f64; NX] = arr::<NX>(&e.prior_std).map(|v| v * v);
-            let ekf = Ekf::new(
+            let ekf = ExtendedKalman::new(
                 model,
                 sensors,
                 start,
@@ -283,17 +293,17 @@ where
     }
 }
 
-fn closed_loop<M, const NX: usize, const NU: usize>(
-    model: M,
+fn closed_loop<F, const NX: usize, const NU: usize>(
+    model: F,
     s: &Scenario,
     settings: &LoopSettings,
-) -> Result<ClosedLoop<M, SensorSuite, NX, NU>, SimError>
+) -> Result<ClosedLoop<F, SensorSuite, NX, NU>, SimError>
 where
-    M: Dynamics<NX, NU> + Clone + Send + 'static,
+    F: StepModel<NX, NU> + Clone + Send + 'static,
 {
     let sensors = try_sensors(s).map_err(|e| SimError::from(model_error(e.to_string())))?;
     Ok(ClosedLoop {
-        plant: Discretized::new(model.clone(), s.dt, s.integrator),
+        plant: model.clone(),
         controller: mpc(model.clone(), s, settings.mpc.clone())?,
         estimator: estimator(model, sensors.clone(), s, settings.estimator.clone())?,
         sensor: sensors,

@@ -11,7 +11,7 @@ use crate::model::equations::{
     EquationError, EquationModel, EquationModelSpec, EquationOutputSpec, EquationOutputs,
     Equations, PoseSpec,
 };
-use crate::model::PlanarPose;
+use crate::model::{Integrator, PlanarPose};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -21,7 +21,9 @@ pub const MAX_EQUATION_STATES: usize = 8;
 /// The most controls an equation model may declare (the size of the dispatch table).
 pub const MAX_EQUATION_CONTROLS: usize = 4;
 
-/// The `[model]` table of `kind = "equations"`.
+/// The `[model]` table of `kind = "equations"`: continuous dynamics (`rhs`, integrated by
+/// the scenario's `integrator` over each sample `dt`) or a discrete map (`next`, the state
+/// after one sample as it is), one equation per state; exactly one of the two.
 ///
 /// ```toml
 /// [model]
@@ -32,6 +34,23 @@ pub const MAX_EQUATION_CONTROLS: usize = 4;
 /// angles = ["theta"]
 /// pose = { x = "px", y = "py", heading = "theta" }
 /// ```
+///
+/// The same robot as a discrete map (Euler over `T = 0.1` s, `T` a parameter that should
+/// equal the scenario's `dt`: the map does not read `dt`):
+///
+/// ```toml
+/// [model]
+/// kind = "equations"
+/// states = ["px", "py", "theta"]
+/// controls = ["v", "omega"]
+/// parameters = { T = 0.1 }
+/// next = ["px + T*v*cos(theta)", "py + T*v*sin(theta)", "theta + T*omega"]
+/// angles = ["theta"]
+/// ```
+///
+/// A discrete model is not integrated, so the scenario's `integrator` does not apply: the
+/// default `euler` is accepted and unused, `rk4` is refused (it would say the map is
+/// integrated when it is not).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EquationModelConfig {
@@ -46,8 +65,8 @@ pub struct EquationModelConfig {
     /// scenario's integrator.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rhs: Option<Vec<String>>,
-    /// A discrete map over one sample (not supported by the loop yet: rejected with a
-    /// message).
+    /// A discrete map over one sample, one next-state expression per state (instead of
+    /// `rhs`; the scenario's `integrator` does not apply).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub next: Option<Vec<String>>,
     /// The states that are angles (their errors are wrapped).
@@ -137,18 +156,12 @@ impl EquationModelConfig {
                 )
             }
             (Some(_), Some(_)) => {
-                return fail("model.next", "give either rhs or next, not both".into())
-            }
-            (None, Some(_)) => {
                 return fail(
                     "model.next",
-                    "discrete equation models are not supported by the closed loop yet: \
-                     write the continuous right-hand side as rhs = [...] (integrated by the \
-                     scenario's integrator)"
-                        .into(),
+                    "give either rhs (continuous) or next (discrete), not both".into(),
                 )
             }
-            (Some(_), None) => {}
+            _ => {}
         }
         if self.states.is_empty() || self.states.len() > MAX_EQUATION_STATES {
             return fail(
@@ -249,10 +262,31 @@ macro_rules! with_dims {
 pub(super) use with_dims;
 
 /// The `[model]` table's own rules: a built-in model's parameter checks (the bicycle's
-/// positive wheelbase), equations that compile.
-pub(super) fn check_model(model: &super::ModelConfig) -> Result<(), ScenarioError> {
+/// positive wheelbase), equations that compile, and no integrator other than the default
+/// for a discrete (`next`) model, which is not integrated.
+pub(super) fn check_model(
+    model: &super::ModelConfig,
+    integrator: Integrator,
+) -> Result<(), ScenarioError> {
     match model {
-        super::ModelConfig::Equations(e) => e.compile().map(|_| ()),
+        super::ModelConfig::Equations(e) => {
+            let compiled = e.compile()?;
+            if compiled.is_discrete() && integrator != Integrator::default() {
+                let name = match integrator {
+                    Integrator::Euler => "euler",
+                    Integrator::Rk4 => "rk4",
+                };
+                return Err(ScenarioError::invalid(
+                    "integrator",
+                    format!(
+                        "is \"{name}\" but the model is discrete (model.next is the state \
+                         after one sample, not integrated): remove integrator, or write \
+                         model.rhs to integrate continuous dynamics"
+                    ),
+                ));
+            }
+            Ok(())
+        }
         builtin => builtin.check_builtin(),
     }
 }

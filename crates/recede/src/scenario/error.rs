@@ -101,11 +101,15 @@ fn location(
     }
 }
 
-/// `model.rhs[2] (...), column 14: ...` for an error in an equation, `model: ...` for one
-/// in the declarations.
+/// `model.rhs[2] (...), column 14: ...` for an error in an equation, `model.next: ...` for
+/// a wrong number of equations, `model: ...` for an error in the declarations.
 fn equation_message(prefix: &str, error: &crate::model::equations::EquationError) -> String {
+    use crate::model::equations::EquationError as E;
     if location(error).is_some() {
         format!("{prefix}.{error}")
+    } else if let E::CountMismatch { field, .. } = error {
+        // The list whose length is wrong (`model.next`), not just its table.
+        format!("{prefix}.{field}: {error}")
     } else {
         format!("{prefix}: {error}")
     }

@@ -27,7 +27,7 @@
 use super::build::{self, reference, visit_model, ModelVisitor};
 use super::{Scenario, Startup};
 use crate::estimator::{Estimator, EstimatorStep, Outcome};
-use crate::model::{Dynamics, Measurement, SensorSuite};
+use crate::model::{Measurement, SensorSuite, StepModel};
 use crate::mpc::TrackingMpc;
 use crate::ocp::Ocp;
 use crate::sim::{Reference, SimError};
@@ -63,15 +63,15 @@ pub trait Planner: Send {
 }
 
 /// The tracking MPC of a scenario with its reference function.
-struct ScenarioPlanner<M, const NX: usize, const NU: usize> {
-    mpc: TrackingMpc<M, NX, NU>,
+struct ScenarioPlanner<F, const NX: usize, const NU: usize> {
+    mpc: TrackingMpc<F, NX, NU>,
     reference: Reference<NX, NU>,
     dt: f64,
 }
 
-impl<M, const NX: usize, const NU: usize> Planner for ScenarioPlanner<M, NX, NU>
+impl<F, const NX: usize, const NU: usize> Planner for ScenarioPlanner<F, NX, NU>
 where
-    M: Dynamics<NX, NU> + Send,
+    F: StepModel<NX, NU> + Send,
 {
     fn plan_at(&mut self, x: &[f64], t: f64) -> Plan {
         for k in 0..=self.mpc.problem().horizon() {
@@ -112,9 +112,9 @@ struct PlannerVisitor<'a> {
 
 impl ModelVisitor for PlannerVisitor<'_> {
     type Output = Box<dyn Planner>;
-    fn visit<M, const NX: usize, const NU: usize>(self, model: M) -> Result<Self::Output, SimError>
+    fn visit<F, const NX: usize, const NU: usize>(self, model: F) -> Result<Self::Output, SimError>
     where
-        M: Dynamics<NX, NU> + Clone + Send + 'static,
+        F: StepModel<NX, NU> + Clone + Send + 'static,
     {
         let s = self.scenario;
         Ok(Box::new(ScenarioPlanner {
@@ -287,9 +287,9 @@ struct EstimatorVisitor<'a> {
 
 impl ModelVisitor for EstimatorVisitor<'_> {
     type Output = Box<dyn StepEstimator>;
-    fn visit<M, const NX: usize, const NU: usize>(self, model: M) -> Result<Self::Output, SimError>
+    fn visit<F, const NX: usize, const NU: usize>(self, model: F) -> Result<Self::Output, SimError>
     where
-        M: Dynamics<NX, NU> + Clone + Send + 'static,
+        F: StepModel<NX, NU> + Clone + Send + 'static,
     {
         let s = self.scenario;
         let sensors = build::try_sensors(s).map_err(|e| {

@@ -7,7 +7,7 @@ use super::record::{
 };
 use super::{SimError, Simulation};
 use crate::estimator::{Estimator, EstimatorStep, Outcome};
-use crate::model::{Discretized, Dynamics, Measurement};
+use crate::model::{Measurement, StepModel};
 use crate::mpc::{Mpc, RecedingProblem};
 use crate::noise::{NoiseChannels, NoiseError, NoiseSource};
 use crate::ocp::TrackingOcp;
@@ -35,12 +35,13 @@ pub struct LoopConfig<const NX: usize> {
     pub known_steps: usize,
 }
 
-/// Everything a closed-loop run is made of, for a model with `NX` states and `NU` controls,
-/// a sensor `H` and a controller problem `P` (the built-in tracking problem by default):
-/// built by `scenario::build`, or by hand for a model of one's own.
-pub struct ClosedLoop<M, H, const NX: usize, const NU: usize, P = TrackingOcp<M, NX, NU>> {
-    /// The simulated robot (the ground truth's dynamics).
-    pub plant: Discretized<M>,
+/// Everything a closed-loop run is made of, for a discrete model `F` with `NX` states and
+/// `NU` controls (continuous dynamics `M` as [`Discretized<M>`](crate::model::Discretized)),
+/// a sensor `H` and a controller problem `P` (the built-in tracking problem of `F` by
+/// default): built by `scenario::build`, or by hand for a model of one's own.
+pub struct ClosedLoop<F, H, const NX: usize, const NU: usize, P = TrackingOcp<F, NX, NU>> {
+    /// The simulated robot: the ground truth moves by `F` over each sample.
+    pub plant: F,
     /// The simulated sensors ([`Measurement::simulate_into`]).
     pub sensor: H,
     /// The controller.
@@ -53,15 +54,15 @@ pub struct ClosedLoop<M, H, const NX: usize, const NU: usize, P = TrackingOcp<M,
     pub config: LoopConfig<NX>,
 }
 
-impl<M, H, const NX: usize, const NU: usize, P> ClosedLoop<M, H, NX, NU, P>
+impl<F, H, const NX: usize, const NU: usize, P> ClosedLoop<F, H, NX, NU, P>
 where
-    M: Dynamics<NX, NU> + Clone + Send,
+    F: StepModel<NX, NU> + Send,
     H: Measurement<NX> + Send,
     P: RecedingProblem<NX, NU> + Send,
 {
     /// The names of the record's vectors.
     pub fn names(&self) -> RecordNames {
-        let model = &self.plant.model;
+        let model = &self.plant;
         RecordNames {
             states: model.state_names(),
             angle_states: model.angle_states().to_vec(),
@@ -73,7 +74,7 @@ where
 
     /// The names of the noise channels: `d<control>`, then the sensors' noise names.
     pub fn noise_channels(&self) -> NoiseChannels {
-        NoiseChannels::new(&self.plant.model.control_names(), self.sensor.noise_names())
+        NoiseChannels::new(&self.plant.control_names(), self.sensor.noise_names())
     }
 
     fn set_reference(&mut self, t: f64) {
@@ -92,7 +93,7 @@ where
         let channels = self.noise_channels();
         let ny = self.sensor.outputs();
         let cfg = self.config.clone();
-        let angles = self.plant.model.angle_states();
+        let angles = self.plant.angle_states();
         let limit = cfg.max_steps;
 
         let mut truth = cfg.start;
@@ -196,9 +197,9 @@ where
     }
 }
 
-impl<M, H, const NX: usize, const NU: usize, P> Simulation for ClosedLoop<M, H, NX, NU, P>
+impl<F, H, const NX: usize, const NU: usize, P> Simulation for ClosedLoop<F, H, NX, NU, P>
 where
-    M: Dynamics<NX, NU> + Clone + Send,
+    F: StepModel<NX, NU> + Send,
     H: Measurement<NX> + Send,
     P: RecedingProblem<NX, NU> + Send,
 {

@@ -446,7 +446,7 @@ mod tests {
         assert!(dynamics_hook_expected(&tracking(Integrator::Rk4)));
     }
 
-    fn tracking(integrator: Integrator) -> TrackingOcp<Unicycle, 3, 2> {
+    fn tracking(integrator: Integrator) -> TrackingOcp<Discretized<Unicycle>, 3, 2> {
         let model = Discretized::new(Unicycle, 0.1, integrator);
         let mut ocp = TrackingOcp::new(
             model,

@@ -83,6 +83,6 @@ mod tape;
 pub use error::{EquationError, Location};
 pub use model::{
     EquationDynamics, EquationMap, EquationMeasurement, EquationModel, EquationModelSpec,
-    EquationOutputSpec, EquationOutputs, Equations, PoseSpec,
+    EquationOutputSpec, EquationOutputs, EquationStep, Equations, PoseSpec,
 };
 pub use tape::Tape;

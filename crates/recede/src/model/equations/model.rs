@@ -1,11 +1,14 @@
 //! Models and sensors from equations: the spec, its checks, and the typed wrappers that
-//! implement [`Dynamics`] and [`Measurement`].
+//! implement [`Dynamics`], [`StepModel`] and [`Measurement`].
 
 use super::error::{EquationError, Location};
 use super::lower::TapeBuilder;
 use super::parser::{is_identifier, Parser, CONSTANTS, FUNCTIONS};
 use super::tape::{Arg, Symbol, Tape};
-use crate::model::{Dynamics, Measurement, PlanarPose, Scalar};
+use crate::model::{
+    Discretized, Dynamics, Integrator, Measurement, PlanarPose, Scalar, StepDerivatives,
+    StepModel,
+};
 use std::collections::HashMap;
 
 /// The equations of a model: continuous `xdot = f(x, u)` or a discrete map `x+ = F(x, u)`.
@@ -22,13 +25,6 @@ impl Equations {
         match self {
             Equations::Rhs(_) => "rhs",
             Equations::Next(_) => "next",
-        }
-    }
-
-    fn kind(&self) -> &'static str {
-        match self {
-            Equations::Rhs(_) => "continuous (rhs)",
-            Equations::Next(_) => "discrete (next)",
         }
     }
 
@@ -359,28 +355,33 @@ impl<const NX: usize, const NU: usize> Dynamics<NX, NU> for EquationDynamics<NX,
     }
 }
 
-/// A discrete model from `next` equations: `x+ = F(x, u)` over one sample.
-///
-/// The tracking and estimation problems integrate continuous [`Dynamics`]; wiring a
-/// discrete map into them needs a discrete-model path in `ocp`, so for now this is the map
-/// as a function, generic over [`Scalar`] like the rest.
+/// A discrete model from `next` equations: `x+ = F(x, u)` over one sample. Implements
+/// [`StepModel`], so the MPC, the MHE, the EKF and the plant use it as they use a
+/// discretised continuous model (the solver differentiates the tape).
 #[derive(Debug, Clone, PartialEq)]
 pub struct EquationMap<const NX: usize, const NU: usize> {
     model: EquationModel,
+    angles: [bool; NX],
 }
 
 impl<const NX: usize, const NU: usize> EquationMap<NX, NU> {
     /// Compiles `spec`; fails when it is invalid, continuous, or of other dimensions.
     pub fn new(spec: &EquationModelSpec) -> Result<Self, EquationError> {
-        let model = EquationModel::new(spec)?;
+        Self::from_model(EquationModel::new(spec)?)
+    }
+
+    /// Wraps an already compiled model; fails when it is continuous or of other
+    /// dimensions.
+    pub fn from_model(model: EquationModel) -> Result<Self, EquationError> {
         if !model.discrete {
             return Err(EquationError::WrongKind {
                 expected: "discrete (next)",
-                found: spec.equations.kind(),
+                found: "continuous (rhs)",
             });
         }
         model.check_dims(NX, NU)?;
-        Ok(Self { model })
+        let angles = std::array::from_fn(|i| model.angles[i]);
+        Ok(Self { model, angles })
     }
 
     /// The next state `F(x, u)`.
@@ -394,6 +395,115 @@ impl<const NX: usize, const NU: usize> EquationMap<NX, NU> {
     /// The compiled model (names, angles, pose).
     pub fn model(&self) -> &EquationModel {
         &self.model
+    }
+}
+
+impl<const NX: usize, const NU: usize> StepModel<NX, NU> for EquationMap<NX, NU> {
+    #[inline]
+    fn step<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> [S; NX] {
+        self.next(x, u)
+    }
+
+    fn angle_states(&self) -> [bool; NX] {
+        self.angles
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.model.states.clone()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        self.model.controls.clone()
+    }
+
+    fn planar_pose(&self) -> Option<PlanarPose> {
+        self.model.pose
+    }
+}
+
+/// An equation model of either kind as one [`StepModel`]: `rhs` equations discretised
+/// with a sample time and an integrator, or `next` equations as they are.
+///
+/// One type for both kinds, so that a scenario's equation model is dispatched to one
+/// closed loop per pair of dimensions rather than two (each is a full monomorphisation of
+/// the MPC, the MHE and the EKF); the kind is matched once per evaluation, which costs
+/// nothing next to the tape.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EquationStep<const NX: usize, const NU: usize> {
+    /// Continuous dynamics (`rhs`), discretised.
+    Continuous(Discretized<EquationDynamics<NX, NU>>),
+    /// A discrete map (`next`).
+    Discrete(EquationMap<NX, NU>),
+}
+
+impl<const NX: usize, const NU: usize> EquationStep<NX, NU> {
+    /// Wraps a compiled model of either kind: `rhs` equations are discretised with the
+    /// sample time `dt` and `integrator`, `next` equations ignore both (they already are
+    /// the map over one sample). Fails when the dimensions differ from `NX` and `NU`.
+    pub fn from_model(
+        model: EquationModel,
+        dt: f64,
+        integrator: Integrator,
+    ) -> Result<Self, EquationError> {
+        Ok(if model.discrete {
+            EquationStep::Discrete(EquationMap::from_model(model)?)
+        } else {
+            EquationStep::Continuous(Discretized::new(
+                EquationDynamics::from_model(model)?,
+                dt,
+                integrator,
+            ))
+        })
+    }
+
+    /// The compiled model (names, angles, pose).
+    pub fn model(&self) -> &EquationModel {
+        match self {
+            EquationStep::Continuous(d) => &d.model.model,
+            EquationStep::Discrete(m) => &m.model,
+        }
+    }
+}
+
+impl<const NX: usize, const NU: usize> StepModel<NX, NU> for EquationStep<NX, NU> {
+    #[inline]
+    fn step<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> [S; NX] {
+        match self {
+            EquationStep::Continuous(d) => d.step(x, u),
+            EquationStep::Discrete(m) => m.next(x, u),
+        }
+    }
+
+    #[inline]
+    fn step_derivatives(
+        &self,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        w: &[f64; NX],
+    ) -> Option<StepDerivatives<NX, NU>> {
+        match self {
+            EquationStep::Continuous(d) => d.step_derivatives(x, u, w),
+            // The map is one evaluation of the tape: the solver's dual numbers through it
+            // are the derivatives (as for the Euler rule of a continuous model).
+            EquationStep::Discrete(_) => None,
+        }
+    }
+
+    fn angle_states(&self) -> [bool; NX] {
+        let angles = self.model().angle_states();
+        std::array::from_fn(|i| angles[i])
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.model().states.clone()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        self.model().controls.clone()
+    }
+
+    fn planar_pose(&self) -> Option<PlanarPose> {
+        self.model().pose
     }
 }
 

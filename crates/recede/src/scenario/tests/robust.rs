@@ -3,7 +3,7 @@
 
 use super::{edited, error_of, seed_error};
 use crate::mhe::ArrivalCost;
-use crate::model::{SensorSuite, Unicycle};
+use crate::model::{Discretized, SensorSuite, Unicycle};
 use crate::noise::StepNoise;
 use crate::ocp::Loss;
 use crate::scenario::{arrival_cost, build, ArrivalKind, Scenario, Startup};
@@ -122,8 +122,9 @@ fn huber_thresholds_are_in_standard_deviations_under_either_weighting() {
 #[test]
 fn the_mhe_is_built_with_the_scenarios_arrival_and_losses() {
     let s = outliers();
+    let model = Discretized::new(Unicycle, s.dt, s.integrator);
     let m =
-        build::mhe::<_, 3, 2>(Unicycle, build::sensors(&s), &s, SolverSettings::default()).unwrap();
+        build::mhe::<_, 3, 2>(model, build::sensors(&s), &s, SolverSettings::default()).unwrap();
     let p = m.mhe().arrival_covariance().expect("a propagated prior");
     assert!((p[(0, 0)] - 0.01).abs() < 1e-15, "{p}");
     assert_eq!(p[(2, 1)], 0.0);
@@ -131,7 +132,8 @@ fn the_mhe_is_built_with_the_scenarios_arrival_and_losses() {
     // The seed: no arrival cost, quadratic losses.
     let seed = Scenario::builtin("seed").unwrap();
     let sensors: SensorSuite = build::sensors(&seed);
-    let m = build::mhe::<_, 3, 2>(Unicycle, sensors, &seed, SolverSettings::default()).unwrap();
+    let model = Discretized::new(Unicycle, seed.dt, seed.integrator);
+    let m = build::mhe::<_, 3, 2>(model, sensors, &seed, SolverSettings::default()).unwrap();
     assert!(m.mhe().arrival_covariance().is_none());
     assert_eq!(m.mhe().problem().losses(), [Loss::Quadratic; 2]);
 }

@@ -191,7 +191,7 @@ fn inside_all(
 pub(super) fn validate(s: &Scenario) -> Check {
     name(s)?;
     timing(s)?;
-    super::equations::check_model(&s.model)?;
+    super::equations::check_model(&s.model, s.integrator)?;
     lengths(s)?;
     top_level(s)?;
     mpc(s)?;
