@@ -35,10 +35,10 @@ fn steps(path: &std::path::Path) -> (String, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-/// Runs `builtin` (a preset) and the scenario file `file` in `cwd` and checks that their
-/// `steps.csv` agree to 1e-9 in every column but wall-clock times and iteration counts.
-fn assert_same_run(cwd: &std::path::Path, builtin: &str, file: &str) {
-    for (scenario, out) in [(builtin, "builtin"), (file, "equations")] {
+/// Runs `preset` and the scenario file `file` in `cwd` and checks that their `steps.csv`
+/// agree to 1e-9 in every column but wall-clock times and iteration counts.
+fn assert_same_run(cwd: &std::path::Path, preset: &str, file: &str) {
+    for (scenario, out) in [(preset, "builtin"), (file, "equations")] {
         success(&recede(
             &cwd,
             &[
@@ -73,7 +73,7 @@ fn assert_same_run(cwd: &std::path::Path, builtin: &str, file: &str) {
             assert!(d <= 1e-9, "{}: {x} vs {y}", names[k]);
         }
     }
-    eprintln!("{file} vs {builtin}: largest difference {worst:e}");
+    eprintln!("{file} vs {preset}: largest difference {worst:e}");
 }
 
 #[test]

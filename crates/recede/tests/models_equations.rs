@@ -198,7 +198,7 @@ fn seed_loop_of<F: StepModel<3, 2> + Clone>(d: F) -> Vec<([f64; 3], [f64; 2])> {
 fn loop_difference(a: &[([f64; 3], [f64; 2])], b: &[([f64; 3], [f64; 2])]) -> f64 {
     assert_eq!(a.len(), b.len());
     let mut worst = 0.0_f64;
-    for (k, ((xa, ua), (xb, ub))) in a.iter().zip(&b).enumerate() {
+    for (k, ((xa, ua), (xb, ub))) in a.iter().zip(b).enumerate() {
         for i in 0..3 {
             worst = worst.max((xa[i] - xb[i]).abs());
         }
