@@ -86,7 +86,8 @@ fn the_equation_unicycle_reproduces_the_built_in_one() {
 
 /// The shipped `docs/scenarios/unicycle-discrete.toml`.
 fn discrete_file() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/scenarios/unicycle-discrete.toml")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs/scenarios/unicycle-discrete.toml")
 }
 
 #[test]
@@ -130,7 +131,15 @@ fn bad_discrete_equations_name_the_field_the_equation_and_the_column() {
     fs::write(cwd.join("ok.toml"), with_table(seed, UNICYCLE_MAP)).unwrap();
     success(&recede(
         &cwd,
-        &["run", "--scenario", "ok.toml", "--no-plots", "--no-timing", "--out", "ok"],
+        &[
+            "run",
+            "--scenario",
+            "ok.toml",
+            "--no-plots",
+            "--no-timing",
+            "--out",
+            "ok",
+        ],
     ));
 
     let two = UNICYCLE_MAP.replace(", \"theta + omega*dt\"]", "]");

@@ -70,13 +70,12 @@ fn recede_loop(root: &Path, repeats: usize) -> LoopTimes {
 fn recede_cold_mpc(n: usize, repeats: usize) -> (f64, usize) {
     let mut scenario = Scenario::builtin("seed").expect("built-in seed");
     scenario.mpc.horizon = n;
-    let mut mpc =
-        build_mpc::<_, 3, 2>(
-            Discretized::new(Unicycle, scenario.dt, scenario.integrator),
-            &scenario,
-            SolverSettings::default(),
-        )
-        .expect("mpc");
+    let mut mpc = build_mpc::<_, 3, 2>(
+        Discretized::new(Unicycle, scenario.dt, scenario.integrator),
+        &scenario,
+        SolverSettings::default(),
+    )
+    .expect("mpc");
     let mut times = Vec::new();
     let mut iterations = 0;
     for _ in 0..repeats {

@@ -28,7 +28,11 @@ where
     /// The estimator over `ekf`; `prior_variance` is the diagonal covariance it restarts
     /// with while the truth is known, and `growing` whether it also updates with the first
     /// measurement (the growing start-up).
-    pub fn new(ekf: ExtendedKalman<F, H, NX, NU>, prior_variance: [f64; NX], growing: bool) -> Self {
+    pub fn new(
+        ekf: ExtendedKalman<F, H, NX, NU>,
+        prior_variance: [f64; NX],
+        growing: bool,
+    ) -> Self {
         Self {
             ekf,
             prior_variance,

@@ -176,7 +176,9 @@ impl<F: StepModel<NX, NU>, const NX: usize, const NU: usize> TrackingOcp<F, NX, 
     }
 }
 
-impl<F: StepModel<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU> for TrackingOcp<F, NX, NU> {
+impl<F: StepModel<NX, NU>, const NX: usize, const NU: usize> Ocp<NX, NU>
+    for TrackingOcp<F, NX, NU>
+{
     fn horizon(&self) -> usize {
         self.control_ref.len()
     }

@@ -16,8 +16,7 @@ use crate::estimator::{EkfEstimator, Estimator, MheEstimator};
 use crate::mhe::MovingHorizon;
 use crate::model::equations::EquationStep;
 use crate::model::{
-    builtin_models, Discretized, Heading, PositionFix, RangeBearing, Sensor, SensorSuite,
-    StepModel,
+    builtin_models, Discretized, Heading, PositionFix, RangeBearing, Sensor, SensorSuite, StepModel,
 };
 use crate::mpc::{Mpc, TrackingMpc};
 use crate::noise::NoiseSource;

@@ -6,8 +6,7 @@ use super::lower::TapeBuilder;
 use super::parser::{is_identifier, Parser, CONSTANTS, FUNCTIONS};
 use super::tape::{Arg, Symbol, Tape};
 use crate::model::{
-    Discretized, Dynamics, Integrator, Measurement, PlanarPose, Scalar, StepDerivatives,
-    StepModel,
+    Discretized, Dynamics, Integrator, Measurement, PlanarPose, Scalar, StepDerivatives, StepModel,
 };
 use std::collections::HashMap;
 
