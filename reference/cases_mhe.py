@@ -7,6 +7,10 @@ estimation/mod.rs for the formulation and the weight convention |r|^2_W = r' W r
   process noise x+ = F(x) + w with a dense weight inv(Q), x >= 0, a poor prior.
 * ``mhe/mhe_huber``: the unicycle window with two outliers and the pseudo-Huber loss
   rho(z) = 2 d^2 (sqrt(1 + z / d^2) - 1), z = V_i r_i^2, on both channels.
+* ``mhe/mhe_smoothing``: the smoothing update of the arrival cost (Rao, Rawlings & Mayne
+  2003) over one slide: the mhe_dense_arrival window solved by IPOPT, the prior on its second
+  state computed densely from that solution (below, ``smoothing_prior``), and the next window
+  (one measurement later) solved by IPOPT with that prior.
 
 Every case is one NLP over X_0..X_M and the process-noise inputs V_0..V_{M-1}, solved by IPOPT
 at tol 1e-12 (bound_relax_factor 0). Files go to ``<out>/mhe/`` (outside generate.py's
@@ -157,6 +161,121 @@ def range_bearing_np(x):
     return np.array([math.hypot(x[0], x[1]), math.atan2(x[1], x[0])])
 
 
+def unicycle_jacobians(x, v):
+    """A = dF/dx and B = dF/dv of the Euler unicycle at (x, v)."""
+    c, s = math.cos(x[2]), math.sin(x[2])
+    a = np.eye(3)
+    a[0, 2] = -DT * v[0] * s
+    a[1, 2] = DT * v[0] * c
+    b = DT * np.array([[c, 0.0], [s, 0.0], [0.0, 1.0]])
+    return a, b
+
+
+def range_bearing_linearization(x, y, V):
+    """H' V H and H' V (y - h(x)) of the range-bearing measurement y at x (bearing wrapped)."""
+    r2 = x[0] ** 2 + x[1] ** 2
+    r = math.sqrt(r2)
+    h = np.array([[x[0] / r, x[1] / r, 0.0], [-x[1] / r2, x[0] / r2, 0.0]])
+    e = np.asarray(y) - range_bearing_np(x)
+    e[1] = math.atan2(math.sin(e[1]), math.cos(e[1]))
+    vm = np.diag(V)
+    return h.T @ vm @ h, h.T @ vm @ e
+
+
+def smoothing_prior(X, Vs, y, um, V, W, Wa, act):
+    """The smoothing prior on the second state of a window solved at (X, Vs), written out
+    densely rather than by recursion.
+
+    The covariance is the EKF step of the window's prior linearised at the solution: the
+    first measurement absorbed, then predicted, P1 = A P+ A' + B Q B'. The mean is the
+    smoothed estimate X_1 less P1 eta, with (Lambda, eta) the quadratic
+    d' Lambda d - 2 eta' d in d = x_1 - X_1 that the measurements y_1..y_M and the process
+    noise between them give after every other deviation is minimised out: the dynamics
+    linearised at the solution, d_{j+1} = A_j d_j + B_j e_j with e_j = v_j - Vs_j, every
+    deviation a linear map of z = [d_1, e_1 .. e_{M-1}], then a Schur complement on z.
+    """
+    M = len(y) - 1
+    info0, _ = range_bearing_linearization(X[0], y[0], V)
+    a0, b0 = unicycle_jacobians(X[0], Vs[0])
+    p1 = a0 @ np.linalg.inv(Wa + info0) @ a0.T + b0 @ np.diag(act ** 2) @ b0.T
+    n = 3 + 2 * (M - 1)
+    Q = np.zeros((n, n))
+    g = np.zeros(n)
+    T = np.zeros((3, n))
+    T[:, :3] = np.eye(3)
+    for j in range(1, M + 1):
+        info, b = range_bearing_linearization(X[j], y[j], V)
+        Q += T.T @ info @ T
+        g += T.T @ b
+        if j < M:
+            cols = slice(3 + 2 * (j - 1), 3 + 2 * j)
+            # (e_j + d_j)' W (e_j + d_j) with d_j = Vs_j - um_j.
+            d = Vs[j] - um[j]
+            Q[cols, cols] += W
+            g[cols] -= W @ d
+            a, bj = unicycle_jacobians(X[j], Vs[j])
+            E = np.zeros((2, n))
+            E[:, cols] = np.eye(2)
+            T = a @ T + bj @ E
+    qaa, qae, qee = Q[:3, :3], Q[:3, 3:], Q[3:, 3:]
+    lam = qaa - qae @ np.linalg.solve(qee, qae.T)
+    eta = g[:3] - qae @ np.linalg.solve(qee, g[3:])
+    return X[1] - p1 @ eta, np.linalg.inv(p1), lam, eta
+
+
+def smoothing_case(g):
+    xs, ys, um, act, sens = unicycle_window(M=11)
+    V = 1 / sens ** 2
+    W = np.diag(1 / act ** 2)
+    cov = np.array([[0.01, 0.004, 0.001], [0.004, 0.02, -0.002], [0.001, -0.002, 0.05]])
+    mean = xs[0] + np.array([0.05, -0.04, 0.03])
+    Wa = np.linalg.inv(cov)
+    inf = math.inf
+    common = dict(nx=3, nv=2, step=lambda x, u: g.discrete_map(x, u, DT, "euler"),
+                  measure=range_bearing, out_angles=[False, True],
+                  state_angles=[False, False, True], form="actuator", V=list(V), W=W,
+                  losses=[None, None], xlo=[-inf] * 3, xhi=[inf] * 3, vlo=[-inf] * 2,
+                  vhi=[inf] * 2)
+    full = [[True, True]] * 11
+    _, _, X1, V1, f1, s1 = solve(g, y=ys[:11], mask=full, um=um[:10], mean=mean, Wa=Wa,
+                                 **common)
+    prior_mean, prior_weight, lam, eta = smoothing_prior(X1, V1, ys[:11], um[:10], V, W, Wa,
+                                                         act)
+    Xg, Vg, X2, V2, f2, s2 = solve(g, y=ys[1:], mask=full, um=um[1:], mean=prior_mean,
+                                   Wa=prior_weight, **common)
+    for name, status in (("first window", s1), ("second window", s2)):
+        if status != "Solve_Succeeded":
+            raise g.CaseFailed(f"mhe_smoothing {name}: {status}")
+
+    class Res:
+        pass
+
+    res = Res()
+    res.status, res.iterations, res.f = s2, 0, f2
+    obj = {
+        "name": "mhe_smoothing", "kind": "mhe_smoothing",
+        "description": (
+            "The mhe_dense_arrival window (unicycle, Euler, dt 0.1, range-bearing from the "
+            "origin, W = diag(1/[0.01, 0.02]^2), V = diag(1/[0.01, 0.02]^2), dense prior "
+            "inv(cov) on x_0, no bounds) and one more measurement: `first` is the window "
+            "y_0..y_10 solved by IPOPT; `smoothing_prior` the prior on x_1 from that solution "
+            "(covariance: the EKF step of the prior along the solution; mean: the smoothed x_1 "
+            "less P eta, (Lambda, eta) the information of y_1..y_10 and the process noise "
+            "between them about x_1, by a dense Schur complement of the problem linearised at "
+            "the solution); `second` the window y_1..y_11 with that prior, solved by IPOPT."),
+        "dt": DT, "integrator": "euler",
+        "measurements": g.jl(ys), "controls": g.jl(um),
+        "measurement_weight": g.jl(V), "input_weight": g.jl(W),
+        "arrival": {"mean": g.jl(mean), "covariance": g.jl(cov)},
+        "first": {"states": g.jl(X1), "controls": g.jl(V1), "objective": f1, "status": s1},
+        "smoothing_prior": {"mean": g.jl(prior_mean), "weight": g.jl(prior_weight),
+                            "lambda": g.jl(lam), "eta": g.jl(eta)},
+        "second": {"states": g.jl(X2), "controls": g.jl(V2), "objective": f2, "status": s2},
+        "casadi_version": ca.__version__, "ipopt_tol": g.REF_TOL,
+    }
+    return obj, res
+
+
 def build(emit, g, out_dir):
     (out_dir / "mhe").mkdir(parents=True, exist_ok=True)
     inf = math.inf
@@ -204,3 +323,5 @@ def build(emit, g, out_dir):
         "reactor", "additive", yr, [[True]] * 11, ur, [100.0], np.linalg.inv(q),
         np.array([0.1, 4.5]), np.eye(2) / 36.0, [None], [0.0, 0.0], [inf, inf],
         [-inf, -inf], [inf, inf]))
+
+    emit("mhe/mhe_smoothing", lambda: smoothing_case(g))

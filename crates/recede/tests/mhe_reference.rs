@@ -1,9 +1,12 @@
 //! The MHE forms beyond the seed's against CasADi + IPOPT (tol 1e-12), from
 //! `reference/cases_mhe.py`: a dense arrival weight, additive process noise with a dense
 //! weight and active bounds, and the pseudo-Huber loss with outliers. States, inputs and
-//! objective must agree to 1e-6.
+//! objective must agree to 1e-6. Last, the smoothing update of the arrival cost over one
+//! slide of a running [`recede::mhe::Mhe`]: the prior it carries to the next window and that
+//! window's solution against the reference's dense computation and IPOPT.
 
 use nalgebra::SMatrix;
+use recede::mhe::{ArrivalCost, Mhe};
 use recede::model::{
     Discretized, Integrator, Measurement, RangeBearing, Scalar, StepModel, Unicycle,
 };
@@ -198,4 +201,86 @@ fn additive_process_noise_with_bounds_matches_ipopt() {
     .unwrap();
     fill(&mut p, &d);
     check(&p, &d);
+}
+
+/// The largest entry-wise difference of two row lists, relative to `1 + |reference|`.
+fn worst_rel(got: &[Vec<f64>], want: &[Vec<f64>]) -> f64 {
+    got.iter()
+        .zip(want)
+        .flat_map(|(g, w)| {
+            g.iter()
+                .zip(w)
+                .map(|(a, b)| (a - b).abs() / (1.0 + b.abs()))
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn smoothing_arrival_over_one_slide_matches_the_dense_reference_and_ipopt() {
+    let d = load("mhe_smoothing");
+    let model = Discretized::new(Unicycle, num(&d["dt"]), Integrator::Euler);
+    let w = mat::<2>(&d["input_weight"]);
+    let problem = MheProblem::new(
+        model,
+        RangeBearing::default(),
+        &vec_of(&d["measurement_weight"]),
+        [w[(0, 0)], w[(1, 1)]],
+    )
+    .unwrap();
+    let y = rows(&d["measurements"]);
+    let u = rows(&d["controls"]);
+    let window = y.len() - 2;
+    let mean: [f64; 3] = arr(&vec_of(&d["arrival"]["mean"]));
+    let settings = SolverSettings {
+        tolerance: 1e-10,
+        ..SolverSettings::default()
+    };
+    let mut mhe: Mhe<Unicycle, RangeBearing, 3, 2> =
+        Mhe::new(problem, window, mean, settings).unwrap();
+    mhe.set_arrival_cost(ArrivalCost::Smoothing {
+        mean,
+        covariance: mat(&d["arrival"]["covariance"]),
+    })
+    .unwrap();
+    // The first full window, solved once: no slide yet, the problem is the given prior plus
+    // y_0..y_10.
+    mhe.push_first(&y[0]).unwrap();
+    for k in 0..window {
+        mhe.push(arr(&u[k]), &y[k + 1]).unwrap();
+    }
+    let first = mhe.solve(None);
+    assert!(!first.fallback, "{:?}", first.info.status);
+    let traj: Vec<Vec<f64>> = mhe.trajectory().iter().map(|x| x.to_vec()).collect();
+    let e1 = worst_rel(&traj, &rows(&d["first"]["states"]));
+    assert!(e1 < 1e-7, "first window: max diff {e1:e}");
+
+    // One more measurement: the window slides, and the smoothing prior moves to x_1.
+    mhe.push(arr(&u[window]), &y[window + 1]).unwrap();
+    let second = mhe.solve(None);
+    assert!(!second.fallback, "{:?}", second.info.status);
+    let prior = mhe.problem().arrival_dense.expect("a dense prior");
+    let want = &d["smoothing_prior"];
+    let em = worst_rel(&[prior.mean.to_vec()], &[vec_of(&want["mean"])]);
+    let want_w = mat::<3>(&want["weight"]);
+    let ew = (prior.weight - want_w).amax() / want_w.amax();
+    eprintln!("smoothing prior: mean diff {em:.1e}, weight rel diff {ew:.1e}");
+    assert!(em < 1e-7, "prior mean {:?} vs {}", prior.mean, want["mean"]);
+    assert!(ew < 1e-7, "prior weight {} vs {want_w}", prior.weight);
+    // The prior is not the smoothed estimate itself: the correction is what is checked.
+    let smoothed = &rows(&d["first"]["states"])[1];
+    let moved = (0..3)
+        .map(|i| (prior.mean[i] - smoothed[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        moved > 1e-3,
+        "the correction moved the mean by only {moved:e}"
+    );
+
+    let traj: Vec<Vec<f64>> = mhe.trajectory().iter().map(|x| x.to_vec()).collect();
+    let e2 = worst_rel(&traj, &rows(&d["second"]["states"]));
+    eprintln!("windows: max state diff {e1:.1e} (first), {e2:.1e} (second)");
+    assert!(e2 < 1e-6, "second window: max diff {e2:e}");
+    let f = num(&d["second"]["objective"]);
+    let rel = (second.info.objective - f).abs() / (1.0 + f.abs());
+    assert!(rel < 1e-6, "objective {} vs {f}", second.info.objective);
 }
