@@ -7,13 +7,17 @@
 //! ```
 //!
 //! A variant is `ekf`, or `mhe` followed by `+`-joined changes to the scenario's estimator:
-//! `openu` (no control bounds), `wideK` (the MPC's control bounds widened by K actuator
-//! std), `opentheta` (no heading bound), `openx` (no state bounds),
-//! `hN` (window N), `arrival=KIND`, `tolX` (solver tolerance X). The first variant is the
+//! `openu` (no control bounds), `opentheta` (no heading bound), `openx` (no state bounds),
+//! `mpcu` (the MPC's control bounds), `mpcxy` (the MPC's px, py bounds), `halftheta` (theta
+//! in [-pi/2, pi/2]) (these three put the presets' bounds back), `wideK` (the MPC's control
+//! bounds widened by K actuator std), `hN` (window N), `arrival=KIND`, `tolX` (solver
+//! tolerance X). The first variant is the
 //! baseline of the paired differences. Prints per variant the mean over the seeds of the
 //! per-run RMSE (px, py in mm, theta in mrad; every step after the first), the paired
 //! difference to the baseline with its standard error, and the fallbacks; with
-//! `--saturation`, also how often the commanded control sat on its bound.
+//! `--saturation`, also how often the commanded control sat on its bound; with `--per-step`
+//! the RMS error over the seeds at each step; with `--prior-draw` the estimators start from
+//! a draw of their prior about the true start instead of the true start itself.
 
 use recede::estimator::Estimator;
 use recede::model::{wrap_angle, Unicycle};
@@ -46,6 +50,17 @@ fn variant(base: &Scenario, spec: &str) -> (Scenario, SolverTweak) {
                 e.control_lower[i] = s.mpc.control_lower[i] - w;
                 e.control_upper[i] = s.mpc.control_upper[i] + w;
             }
+        } else if p == "mpcu" {
+            e.control_lower = s.mpc.control_lower.clone();
+            e.control_upper = s.mpc.control_upper.clone();
+        } else if p == "mpcxy" {
+            for i in 0..2 {
+                e.state_lower[i] = s.mpc.state_lower[i];
+                e.state_upper[i] = s.mpc.state_upper[i];
+            }
+        } else if p == "halftheta" {
+            e.state_lower[2] = -std::f64::consts::FRAC_PI_2;
+            e.state_upper[2] = std::f64::consts::FRAC_PI_2;
         } else if p == "opentheta" {
             e.state_lower[2] = f64::NEG_INFINITY;
             e.state_upper[2] = f64::INFINITY;
@@ -84,6 +99,7 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let saturation = args.iter().any(|a| a == "--saturation");
     let per_step = args.iter().any(|a| a == "--per-step");
+    let prior_draw = args.iter().any(|a| a == "--prior-draw");
     let args: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
     let base = Scenario::from_file(args[0]).expect("a scenario file");
     let seeds: u64 = args[1].parse().expect("a number of seeds");
@@ -113,7 +129,33 @@ fn main() {
                 u[1] >= mc.control_upper[1] - 1e-9 || u[1] <= mc.control_lower[1] + 1e-9,
             );
         }
+        // With --prior-draw every estimator starts from the same draw of its prior about the
+        // true start (as if the truth had been drawn from the prior), not from the truth.
+        let offset: [f64; 3] = if prior_draw {
+            let mut state = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let mut uniform = || {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+            };
+            std::array::from_fn(|i| {
+                let (a, b) = (uniform(), uniform());
+                base.estimator.prior_std[i]
+                    * (-2.0 * a.ln()).sqrt()
+                    * (std::f64::consts::TAU * b).cos()
+            })
+        } else {
+            [0.0; 3]
+        };
         for (vi, (s, tweak)) in variants.iter().enumerate() {
+            let mut s = s.clone();
+            for i in 0..3 {
+                s.start[i] += offset[i];
+            }
+            let s = &s;
             let mut settings = LoopSettings::default().estimator;
             if let Some(t) = tweak.tolerance {
                 settings.tolerance = t;
