@@ -152,8 +152,8 @@ fn main() {
         };
         for (vi, (s, tweak)) in variants.iter().enumerate() {
             let mut s = s.clone();
-            for i in 0..3 {
-                s.start[i] += offset[i];
+            for (x, d) in s.start.iter_mut().zip(offset) {
+                *x += d;
             }
             let s = &s;
             let mut settings = LoopSettings::default().estimator;
