@@ -40,7 +40,7 @@ fn steps(path: &std::path::Path) -> (String, Vec<Vec<f64>>) {
 fn assert_same_run(cwd: &std::path::Path, preset: &str, file: &str) {
     for (scenario, out) in [(preset, "builtin"), (file, "equations")] {
         success(&recede(
-            &cwd,
+            cwd,
             &[
                 "run",
                 "--scenario",
