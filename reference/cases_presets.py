@@ -18,7 +18,16 @@ Loop (the rules of recede's closed loop, ``sim/closed_loop.rs``)::
     wrapped) or i == the step limit. u_cmd_i = U_0 of the MPC from x_est_i; u_app_i = u_cmd_i +
     actuator noise row i; x_true_{i+1} = F(x_true_i, u_app_i) (the preset's integrator);
     y_{i+1} = h(x_true_{i+1}) + sensor noise row i, then the MHE over the newest window of at
-    most N_MHE controls gives x_est_{i+1} = its last state. Start-up "seed": while
+    most N_MHE controls gives x_est_{i+1} = its last state, each angle state moved by the
+    multiple of 2 pi that puts it nearest the prediction F(x_est_i, u_cmd_i) (the window is
+    invariant to a full turn of an angle, so its solution may land on any branch: the
+    estimate stays continuous; the MHE's own solution, warm start and arrival mean are left
+    as solved). MHE guesses: the first solve from the estimates at the window's times (the
+    newest one repeated) with the planar position where the first range-bearing landmark
+    whose bearing counts places the robot; later solves from the previous solution shifted
+    and extended by the model with the newest commanded control. A later solve that fails
+    is retried once from the first kind of guess (recede's warm-started interior point can
+    stall where IPOPT does not; IPOPT never needs the retry here). Start-up "seed": while
     i + 1 < N_MHE the measurement is noise-free and x_est_{i+1} = x_true_{i+1}, no solve.
     Start-up "growing": the window grows from y_0 and carries the arrival cost
     |x_0 - mean|^2_diag(P) with P from prior_std; mean = start, and once the window slides
@@ -29,6 +38,10 @@ MPC (as ``cases_models.py`` plus obstacles)::
     min sum_{k<N} q.e_k^2 + r.(U_k - u_goal)^2 + qf.e_N^2 + rho sum E,  e = X - goal (angles wrapped)
     s.t. X_0 = x_est, X_{k+1} = F(X_k, U_k), state bounds on X_1..X_N, control bounds,
          clearance^2 - |p_k - c|^2 <= E_kj, E >= 0 for k = 0..N and every obstacle
+
+Its guesses: the first solve from X = x0 repeated, U = 0 (or, where ``OVERRIDES`` gives
+``mpc_first_controls``, from those controls rolled out from x0); later solves from the
+previous solution shifted by one (the last stage repeated).
 
 The obstacle rows are elastic with recede's default path penalty rho = 1e4 (an exact
 penalty: when the constrained problem is feasible with multipliers below rho, E = 0 and
@@ -71,6 +84,20 @@ OVERRIDES = {
         "why": "the preset starts at rest on the landmark at the origin, where the range "
                "|p| has no derivative: the first MHE windows minimise at that cusp. The "
                "reference starts 0.36 m off it.",
+    },
+    "pendulum": {
+        "mpc_first_controls": [-80.0, -3.27356, 51.2703, 16.4944, 28.9287, 80.0, 80.0, 36.4678,
+                               -80.0, -80.0, -80.0, -80.0, -74.9991, 80.0, 80.0, 36.0668,
+                               -0.0945, -7.0981, -4.1809, -1.0293],
+        "why": "the swing-up MPC is nonconvex and its first solve starts cold (X = x0 "
+               "repeated, U = 0), where several local optima compete: IPOPT's cold start ends "
+               "at objective 9.1156e4, recede's at 8.6071e4, and others exist (4.48e4 from "
+               "another guess). Which one a cold start finds is the algorithm's, not the "
+               "problem's. The reference's first MPC starts instead from these controls "
+               "(recede's first plan, rounded to 6 digits) rolled out from x0; IPOPT "
+               "converges from them to a KKT point (recorded as first_plan, with IPOPT's own "
+               "cold-start objective), which the Rust test compares with recede's first plan. "
+               "Every later solve is IPOPT's own, warm-started as in the loop rules.",
     },
 }
 
@@ -306,9 +333,15 @@ class Mpc:
         self.X = self.U = None
         self.no = no
 
-    def solve(self, x0):
+    def solve(self, x0, first_controls=None):
         p, N = self.p, self.N
-        if self.X is None:
+        if self.X is None and first_controls is not None:  # OVERRIDES' first plan
+            U = np.asarray(first_controls, dtype=float).reshape(N, p.nu)
+            X = [np.asarray(x0, dtype=float)]
+            for k in range(N):
+                X.append(p.step(X[-1], U[k], np))
+            X = np.array(X)
+        elif self.X is None:
             X = np.tile(np.asarray(x0, dtype=float), (N + 1, 1))
             U = np.zeros((N, p.nu))
         else:
@@ -321,7 +354,9 @@ class Mpc:
         nX = p.nx * (N + 1)
         self.X = z[:nX].reshape(N + 1, p.nx)
         self.U = z[nX:nX + p.nu * N].reshape(N, p.nu)
-        return _stats(self.solver)
+        out = _stats(self.solver)
+        out["objective"] = float(sol["f"])
+        return out
 
 
 def _stats(solver):
@@ -437,10 +472,19 @@ def run(p: Preset, noise, log, window_steps=()):
     rec["x_true"].append(truth.tolist())
     rec["x_est"].append(est.tolist())
     i = 0
+    first_plan = None
     while i < p.limit and p.distance(est, p.goal) > p.tol:
-        st = mpc.solve(est)
+        first = p.over.get("mpc_first_controls") if i == 0 else None
+        st = mpc.solve(est, first)
         if not st["converged"]:
             raise g.CaseFailed(f"{p.name}: MPC at step {i}: {st['status']}")
+        if first is not None:
+            cold = Mpc(p)
+            cold_st = cold.solve(est)
+            first_plan = {"states": mpc.X.tolist(), "controls": mpc.U.tolist(),
+                          "objective": st["objective"],
+                          "cold_start_objective": cold_st["objective"] if cold_st["converged"]
+                          else None}
         rec["mpc"].append(st)
         u = mpc.U[0].copy()
         rec["u_cmd"].append(u.tolist())
@@ -466,13 +510,16 @@ def run(p: Preset, noise, log, window_steps=()):
             rec["mhe"].append(None)
         else:
             n = len(us)
-            if prev is None:  # first solve: the estimates so far, the previous one repeated
-                Xg = np.array(truth_est + [truth_est[-1]], dtype=float)
+
+            def measured_guess():  # the estimates so far, the previous one repeated
+                Xm = np.array(truth_est + [truth_est[-1]], dtype=float)
                 for k in range(n + 1):  # the planar position from the measurements
                     hint = p.position_hint(ys[k], masks[k]) if p.pose else None
                     if hint is not None:
-                        Xg[k, 0:2] = hint
-                Ug = np.array(us, dtype=float)
+                        Xm[k, 0:2] = hint
+                return Xm, np.array(us, dtype=float)
+            if prev is None:
+                Xg, Ug = measured_guess()
             else:
                 Xp, Up = prev
                 if slid:
@@ -480,6 +527,10 @@ def run(p: Preset, noise, log, window_steps=()):
                 Xg = np.vstack([Xp, p.step(Xp[-1], u, np)])
                 Ug = np.vstack([Up, u[None, :]])
             X, U, st = mhe.solve(ys, masks, us, arrival, Xg, Ug)
+            if not st["converged"] and prev is not None:  # the loop's one cold retry
+                log(f"{p.name}: MHE at step {i}: {st['status']}, retried from the measurements")
+                Xg, Ug = measured_guess()
+                X, U, st = mhe.solve(ys, masks, us, arrival, Xg, Ug)
             if not st["converged"]:
                 raise g.CaseFailed(f"{p.name}: MHE at step {i}: {st['status']}")
             rec["mhe"].append({k: st[k] for k in ("status", "iterations", "final_infeasibility")})
@@ -497,7 +548,7 @@ def run(p: Preset, noise, log, window_steps=()):
                                  "objective": st["objective"], "status": st["status"]},
                 })
             prev = (X, U)
-            est = X[-1].copy()
+            est = g.unwrap_to(X[-1], p.step(est, u, np), p.angles)
             truth_est.append(est.tolist())
         rec["x_true"].append(truth.tolist())
         rec["x_est"].append(est.tolist())
@@ -523,6 +574,7 @@ def run(p: Preset, noise, log, window_steps=()):
                 for s in rec["mpc"]],
         "mhe": rec["mhe"],
         "mhe_windows": windows,
+        **({"first_plan": first_plan} if first_plan is not None else {}),
         "casadi_version": ca.__version__,
         "ipopt_tol": g.REF_TOL,
     }

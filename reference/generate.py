@@ -852,12 +852,28 @@ CLOSED_LOOP_SEMANTICS = (
     "repeated; U likewise; first solve X = x_est_0 repeated, U = 0); u_cmd_i = U_0. u_app_i = u_cmd_i + "
     "[dv_i, domega_i]; x_true_{i+1} = x_true_i + T f(x_true_i, u_app_i). If i+1 < mhe_horizon: "
     "y_{i+1} = h(x_true_{i+1}) noise-free and x_est_{i+1} = x_true_{i+1}. Else y_{i+1} = h(x_true_{i+1}) "
-    "+ [dr_i, dalpha_i]; MHE over y_{i+1-M}..y_{i+1} and u_cmd_{i+1-M}..u_cmd_i; x_est_{i+1} = X_M. "
+    "+ [dr_i, dalpha_i]; MHE over y_{i+1-M}..y_{i+1} and u_cmd_{i+1-M}..u_cmd_i; x_est_{i+1} = X_M "
+    "with its theta moved by the multiple of 2 pi nearest the prediction x_est_i + T f(x_est_i, u_cmd_i) "
+    "(the window is invariant to a full turn of theta: the estimate stays continuous). "
     "MHE initial guess: the first time (i+1 = M) X[k] = (r_k cos b_k, r_k sin b_k, theta of x_est_k) for "
     "k < M and theta of x_est_{M-1} for k = M (x_est_M is not known yet), U = the window's commanded "
     "controls; afterwards the previous MHE solution shifted by one (X[k] <- X[k+1], last repeated; "
     "U[k] <- U[k+1] and U[M-1] = u_cmd_i, the newest commanded control). No arrival cost, all masks 1."
 )
+
+
+def unwrap_to(x, near, angles) -> np.ndarray:
+    """``x`` with each angle state moved by the multiple of 2 pi nearest ``near``'s branch
+    (recede's ``estimator::unwrap_angles``: 2 pi round((near - x) / 2 pi), halves away from
+    zero)."""
+    out = np.array(x, dtype=float)
+    for i, a in enumerate(angles):
+        if a:
+            turns = (near[i] - out[i]) / (2.0 * math.pi)
+            k = math.copysign(math.floor(abs(turns) + 0.5), turns)
+            if k != 0.0:
+                out[i] += k * 2.0 * math.pi
+    return out
 
 
 def make_noise(steps=SEED_MAX_STEPS, seed=CLOSED_LOOP_SEED) -> np.ndarray:
@@ -960,7 +976,7 @@ def run_closed_loop(noise, mpc: MpcSolver, mhe: MheSolver, start=SEED_START, tim
             if require_success and not r.converged(tol):
                 raise CaseFailed(f"closed loop MHE at step {i}: {r.status}")
             mhe_X, mhe_U = r.X, r.U
-            x_est.append(r.X[-1].copy())
+            x_est.append(unwrap_to(r.X[-1], np_step(x_est[i], uc, dt, "euler"), [False, False, True]))
         i += 1
     return {
         "steps": i,

@@ -2,7 +2,9 @@
 //! `tests/data/reference/presets/`): for `car`, `landmarks`, `dynamic` and `pendulum`
 //!
 //! - the closed loop replayed with the recorded noise follows IPOPT's loop to 1e-6 at every
-//!   step (truth, estimate, commanded control), every solve converged;
+//!   step of the whole loop (truth, estimate, commanded control), every solve converged
+//!   (for `pendulum` the first plan too: the reference pins its nonconvex first MPC to one
+//!   local optimum, see `OVERRIDES` in the script);
 //! - a few of the loop's MHE windows (the first, the first that slides, one later), each
 //!   rebuilt as an `EstimationOcp` of the preset's model and sensors and solved from IPOPT's
 //!   initial guess, reach IPOPT's optimum to 1e-6.
@@ -17,9 +19,7 @@ use recede::scenario::build::{sensors, visit_model, ModelVisitor};
 use recede::scenario::{build, run, Scenario};
 use recede::sim::SimError;
 use recede::solver::{HessianMode, SolveStatus, Solver, SolverSettings};
-use replay::{
-    assert_replay, assert_replay_steps, data_dir, read_json, tight_settings, LoopReference,
-};
+use replay::{assert_replay, data_dir, read_json, tight_settings, LoopReference};
 use serde::Deserialize;
 
 #[derive(Deserialize)]
@@ -59,6 +59,9 @@ struct PresetFile {
     kind: String,
     reached_goal: bool,
     mhe_windows: Vec<Window>,
+    /// IPOPT's first plan where the reference pins the first MPC's local optimum
+    /// (`pendulum`: see `OVERRIDES` in the script).
+    first_plan: Option<Trajectory>,
 }
 
 fn arr<const N: usize>(v: &[f64]) -> [f64; N] {
@@ -71,25 +74,6 @@ fn scenario(name: &str, reference: &LoopReference) -> Scenario {
     s.start = reference.start.clone();
     s.validate().unwrap();
     s
-}
-
-/// How many steps of each preset's loop are compared: all of `car` and `landmarks`, and
-/// the part that is well-posed of the others:
-///
-/// - `dynamic`: the first 40 steps. recede's MHE solve after step 39 ends at another point
-///   than IPOPT's (estimate 6e-4 apart), though IPOPT reaches its optimum from 8 perturbed
-///   guesses and recede reaches it too from IPOPT's guess (that window is a case of
-///   `mhe_windows::dynamic`): the warm-started solve in the loop stops elsewhere.
-/// - `pendulum`: the first step. recede's first MHE estimate of the pole angle is one full
-///   turn from IPOPT's (the window problem is invariant to it: same cost, compared modulo
-///   2 pi), and the swing-up MPC, nonconvex and warm-started from a plan one turn away,
-///   then settles in another local optimum.
-fn compared_steps(name: &str, reference: &LoopReference) -> usize {
-    match name {
-        "dynamic" => 40,
-        "pendulum" => 1,
-        _ => reference.steps,
-    }
 }
 
 fn closed_loop(name: &str) {
@@ -110,15 +94,21 @@ fn closed_loop(name: &str) {
     let noise_path = data_dir().join("presets").join(&reference.noise_file);
     let mut noise = NoiseSource::replay_file(noise_path, &channels).unwrap();
     let out = run(&s, &mut noise, &settings).unwrap();
-    let steps = compared_steps(name, &reference);
-    let worst = if steps == reference.steps {
-        assert_replay(name, &reference, &out, 1e-6)
-    } else {
-        assert_replay_steps(name, &reference, &out, 1e-6, steps)
-    };
-    if let Some(s) = out.steps.get(steps) {
-        eprintln!("{name}: step {steps}: estimator {:?}", s.estimator);
+    if let Some(plan) = &file.first_plan {
+        // The cold first plan of a nonconvex MPC: the reference's is IPOPT's KKT point
+        // reached from (rounded) recede's, so recede's must be that point.
+        let ours = &out.steps[0].predicted;
+        assert_eq!(ours.len(), plan.states.len(), "{name}: first plan length");
+        for (k, (a, b)) in ours.iter().zip(&plan.states).enumerate() {
+            for (x, y) in a.iter().zip(b) {
+                assert!(
+                    (x - y).abs() < 1e-6,
+                    "{name}: first plan stage {k}: {a:?} vs IPOPT {b:?}"
+                );
+            }
+        }
     }
+    let worst = assert_replay(name, &reference, &out, 1e-6);
     assert!(out.summary.reached_goal, "{name}: {:?}", out.summary);
     eprintln!(
         "{name}: {} steps, worst deviation from IPOPT {worst:.1e}",
@@ -171,7 +161,18 @@ impl ModelVisitor for SolveWindow<'_> {
             solver.iterate_mut().set_control(k, arr(u));
         }
         let info = solver.solve(&ocp);
-        assert_eq!(info.status, SolveStatus::Converged, "{info:?}");
+        // As in the loop's replay: converged, or stopped at the round-off floor of the
+        // 1/std^2 weights (up to 1e6) with a usable point; the comparison below decides.
+        assert!(
+            matches!(
+                info.status,
+                SolveStatus::Converged | SolveStatus::Acceptable
+            ),
+            "{info:?}"
+        );
+        if info.status == SolveStatus::Acceptable {
+            eprintln!("window of step {}: {info:?}", w.step);
+        }
         let it = solver.iterate();
         let mut worst = 0.0_f64;
         for (ours, theirs) in it.states().zip(&w.solution.states) {

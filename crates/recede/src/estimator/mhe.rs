@@ -1,6 +1,6 @@
 //! The MHE ([`crate::mhe::Mhe`]) as the closed loop's [`Estimator`].
 
-use super::{Estimator, EstimatorStep, Outcome};
+use super::{unwrap_angles, Estimator, EstimatorStep, Outcome};
 use crate::mhe::Mhe;
 use crate::model::{Dynamics, Measurement, PlanarPose};
 use std::collections::VecDeque;
@@ -10,7 +10,17 @@ use std::collections::VecDeque;
 /// Its first solve starts from a guess made of the window's measurements: where the sensors
 /// place the robot ([`Measurement::position_hint`]) the planar position (at the model's
 /// [`PlanarPose`]) comes from them, the other states from the estimates at those times.
-/// Later solves are warm-started from the previous one.
+/// Later solves are warm-started from the previous one; when a warm-started solve fails, it
+/// is retried once from that guess (the window's measurements and estimates) before the
+/// estimate falls back to the model prediction.
+///
+/// The window problem is invariant to a full turn of an angle state (the model is periodic
+/// in it and angle residuals are wrapped), so a solve may land on any branch of an angle:
+/// each new estimate's angle states are moved by the multiple of 2 pi that puts them
+/// nearest the model's prediction from the previous estimate with the commanded control
+/// ([`unwrap_angles`]), which keeps the estimate continuous, as the ground truth is, and
+/// the controller's warm start consistent with it. The MHE's own solution (its warm start
+/// and arrival mean) is left on the branch it was solved on.
 #[derive(Debug, Clone)]
 pub struct MheEstimator<M, H, const NX: usize, const NU: usize> {
     mhe: Mhe<M, H, NX, NU>,
@@ -18,6 +28,8 @@ pub struct MheEstimator<M, H, const NX: usize, const NU: usize> {
     estimates: VecDeque<[f64; NX]>,
     window: usize,
     pose: Option<PlanarPose>,
+    /// Which states are angles (see the type's documentation).
+    angles: [bool; NX],
     solved_once: bool,
 }
 
@@ -29,11 +41,13 @@ where
     /// The estimator over `mhe`, whose window holds `window` controls.
     pub fn new(mhe: Mhe<M, H, NX, NU>, window: usize) -> Self {
         let pose = mhe.model().model.planar_pose();
+        let angles = mhe.model().model.angle_states();
         Self {
             mhe,
             estimates: VecDeque::with_capacity(window + 2),
             window,
             pose,
+            angles,
             solved_once: false,
         }
     }
@@ -109,18 +123,34 @@ where
         } else {
             Some(self.first_guess())
         };
-        let out = self.mhe.solve(guess.as_deref());
+        let mut out = self.mhe.solve(guess.as_deref());
+        let (mut iterations, mut time) = (out.info.iterations, out.info.solve_time);
+        if out.fallback && guess.is_none() {
+            // A warm start can stall where a cold one does not: the newest control starts at
+            // the commanded one, which a saturated plan leaves a hair from the bound that the
+            // estimate's control shares, and the barrier can reach its floor before that bound
+            // settles (the `dynamic` preset, step 39). One cold retry from the window's
+            // measurements and estimates before falling back to the prediction.
+            self.mhe.set_estimate(previous);
+            let retry = self.first_guess();
+            out = self.mhe.solve(Some(&retry));
+            iterations += out.info.iterations;
+            time += out.info.solve_time;
+        }
         if !out.fallback {
             self.solved_once = true;
         }
+        let prediction = self.mhe.model().step(&previous, &u_cmd);
+        let estimate = unwrap_angles(out.estimate, &prediction, &self.angles);
+        self.mhe.set_estimate(estimate);
         if let Some(last) = self.estimates.back_mut() {
-            *last = out.estimate;
+            *last = estimate;
         }
         EstimatorStep {
-            estimate: out.estimate,
+            estimate,
             outcome: Outcome::Solved(out.info.status),
-            iterations: out.info.iterations,
-            time_s: out.info.solve_time.as_secs_f64(),
+            iterations,
+            time_s: time.as_secs_f64(),
             fallback: out.fallback,
         }
     }

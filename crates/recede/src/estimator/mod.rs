@@ -142,6 +142,40 @@ pub struct EstimatorStep<const NX: usize> {
     pub fallback: bool,
 }
 
+/// `x` with each angle state (`angles[i]`) moved by the multiple of 2 pi that puts it
+/// nearest `near[i]`: the shift is `2 pi round((near[i] - x[i]) / 2 pi)`, halves rounded
+/// away from zero. Other states, and angle states already on `near`'s branch, are returned
+/// unchanged (bit for bit); so is a state whose shift is not finite.
+///
+/// An estimator whose solution may land on any branch of an angle (the MHE: its window is
+/// invariant to a full turn) applies it to keep its estimates continuous.
+///
+/// ```
+/// use recede::estimator::unwrap_angles;
+/// use std::f64::consts::PI;
+///
+/// let x = unwrap_angles([1.0, -3.0], &[1.0 + 2.0 * PI, 3.1], &[false, true]);
+/// assert_eq!(x[0], 1.0);
+/// assert!((x[1] - (2.0 * PI - 3.0)).abs() < 1e-15);
+/// ```
+pub fn unwrap_angles<const NX: usize>(
+    mut x: [f64; NX],
+    near: &[f64; NX],
+    angles: &[bool; NX],
+) -> [f64; NX] {
+    const TURN: f64 = 2.0 * std::f64::consts::PI;
+    for i in 0..NX {
+        if !angles[i] {
+            continue;
+        }
+        let turns = ((near[i] - x[i]) / TURN).round();
+        if turns.is_finite() && turns != 0.0 {
+            x[i] += turns * TURN;
+        }
+    }
+    x
+}
+
 /// What the closed loop needs from a state estimator of a model with `NX` states and `NU`
 /// controls; measurements are slices of the sensors' outputs.
 pub trait Estimator<const NX: usize, const NU: usize> {
@@ -156,6 +190,9 @@ pub trait Estimator<const NX: usize, const NU: usize> {
     fn observe_known(&mut self, u_cmd: [f64; NU], y: &[f64], x_true: [f64; NX]);
 
     /// Estimates the state after the commanded control `u_cmd` and the new measurement `y`.
+    /// Angle states should stay continuous from one estimate to the next (not jump by a
+    /// full turn, see [`unwrap_angles`]): the controller warm-starts from a plan that
+    /// began at the previous estimate.
     fn update(&mut self, u_cmd: [f64; NU], y: &[f64]) -> EstimatorStep<NX>;
 
     /// The current estimate.

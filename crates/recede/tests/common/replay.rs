@@ -62,22 +62,11 @@ fn usable(status: Outcome) -> bool {
 
 /// Asserts that `run` follows `reference` step by step to `tol` (truth, estimate and
 /// commanded control) and that every MPC and estimator solve was usable without a
-/// fallback (see [`usable`]). Returns the worst deviation.
+/// fallback (see [`usable`]). Returns the worst deviation. Angle states are compared as
+/// they are, not modulo 2 pi: both loops keep their estimates continuous (the rule of
+/// `recede::estimator::unwrap_angles`, followed by the reference scripts too), so an
+/// estimate a full turn from IPOPT's is a failure.
 pub fn assert_replay(name: &str, reference: &LoopReference, run: &RunRecord, tol: f64) -> f64 {
-    assert_replay_steps(name, reference, run, tol, reference.steps)
-}
-
-/// [`assert_replay`] over the first `steps` steps only (all of them: `reference.steps`).
-/// States that are angles are compared modulo 2 pi (the problems are invariant to a full
-/// turn of an angle state, so an estimate may differ from IPOPT's by one); controls exactly.
-pub fn assert_replay_steps(
-    name: &str,
-    reference: &LoopReference,
-    run: &RunRecord,
-    tol: f64,
-    steps: usize,
-) -> f64 {
-    let angles = &run.names.angle_states;
     let mut worst = 0.0_f64;
     let mut near = |what: &str, i: usize, ours: &[f64], theirs: &[f64]| {
         assert_eq!(
@@ -85,13 +74,8 @@ pub fn assert_replay_steps(
             theirs.len(),
             "{name}: {what} at step {i}: dimension"
         );
-        let angle = |j: usize| what != "control" && angles.get(j) == Some(&true);
         for (j, (a, b)) in ours.iter().zip(theirs).enumerate() {
-            let d = if angle(j) {
-                recede::model::wrap_angle(a - b).abs()
-            } else {
-                (a - b).abs()
-            };
+            let d = (a - b).abs();
             worst = worst.max(d);
             assert!(
                 d < tol,
@@ -99,14 +83,6 @@ pub fn assert_replay_steps(
             );
         }
     };
-    if steps < reference.steps {
-        for (i, s) in run.steps.iter().enumerate().take(steps) {
-            near("truth", i, &s.truth, &reference.x_true[i]);
-            near("estimate", i, &s.estimate, &reference.x_est[i]);
-            near("control", i, &s.control_commanded, &reference.u_cmd[i]);
-        }
-        return worst;
-    }
     for (i, s) in run.steps.iter().enumerate().take(reference.steps + 1) {
         if i == reference.steps {
             panic!("{name}: the run goes on after IPOPT's stopped at step {i}");
