@@ -204,6 +204,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn unwrap_angles_moves_only_angle_states_by_whole_turns() {
+        use std::f64::consts::PI;
+        let angles = [true, false, true, true];
+        // Three turns away, a non-angle far away, one already on its branch, one not finite.
+        let x = [0.5, 100.0, 1.25, f64::NAN];
+        let near = [0.5 + 6.0 * PI + 0.4, -100.0, 1.25 + 0.9 * PI, 2.0];
+        let y = unwrap_angles(x, &near, &angles);
+        assert!((y[0] - (0.5 + 6.0 * PI)).abs() < 1e-14);
+        assert_eq!(y[1].to_bits(), 100.0_f64.to_bits());
+        assert_eq!(y[2].to_bits(), 1.25_f64.to_bits());
+        assert!(y[3].is_nan());
+        // Just past half a turn goes over; just short of it stays.
+        let over = unwrap_angles([0.0], &[PI + 1e-9], &[true]);
+        assert!((over[0] - 2.0 * PI).abs() < 1e-15);
+        let under = unwrap_angles([0.0], &[PI - 1e-9], &[true]);
+        assert_eq!(under[0], 0.0);
+    }
+
+    #[test]
     fn outcomes_round_trip_through_their_names_and_serde() {
         let all: Vec<Outcome> = STATUSES
             .iter()
