@@ -602,7 +602,7 @@ def build(out_dir, only, log, written, failed):
 
 def check_dir(out_dir, log) -> bool:
     """Re-simulates each file's ground truth from its u_cmd and noise (numpy) and checks the
-    stop rule and the windows' solutions against their dynamics."""
+    stop rule, and the windows' solutions and a pinned first plan against their dynamics."""
     ok = True
     for name in NAMES:
         path = out_dir / f"{name}.json"
@@ -619,6 +619,11 @@ def check_dir(out_dir, log) -> bool:
         dyn = max(np.abs(np.array(w["solution"]["states"][k + 1]) - p.step(
             np.array(w["solution"]["states"][k]), np.array(w["solution"]["controls"][k]), np)).max()
             for w in d["mhe_windows"] for k in range(len(w["controls"])))
+        fp = d.get("first_plan")
+        if fp is not None:  # the pinned first plan: from the start, along the dynamics
+            fx, fu = np.array(fp["states"]), np.array(fp["controls"])
+            dyn = max([dyn, np.abs(fx[0] - np.array(p.start)).max()] + [
+                np.abs(fx[k + 1] - p.step(fx[k], fu[k], np)).max() for k in range(len(fu))])
         good = replay == 0.0 and stop and dyn < 1e-12 and d["start"] == p.start
         ok &= good
         log(f"{'ok  ' if good else 'BAD '} presets/{name}.json: replay={replay:.2e}, "

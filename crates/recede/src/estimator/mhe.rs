@@ -68,7 +68,7 @@ where
     ///
     /// The problem's window is the one of its last solve: before the first solve it is
     /// empty, so the guess is empty and the solver starts from its own initial point (as
-    /// the seed always did).
+    /// the seed always did); after a failed solve, the retry's, it is the current window.
     fn first_guess(&self) -> Vec<[f64; NX]> {
         let problem = self.mhe.problem();
         (0..problem.measurement_count())
