@@ -77,12 +77,14 @@
 mod error;
 mod lower;
 mod model;
+mod outputs;
 mod parser;
 mod tape;
 
 pub use error::{EquationError, Location};
 pub use model::{
-    EquationDynamics, EquationMap, EquationMeasurement, EquationModel, EquationModelSpec,
-    EquationOutputSpec, EquationOutputs, EquationStep, Equations, PoseSpec,
+    EquationDynamics, EquationMap, EquationModel, EquationModelSpec, EquationStep, Equations,
+    PoseSpec,
 };
+pub use outputs::{EquationMeasurement, EquationOutputSpec, EquationOutputs};
 pub use tape::Tape;
