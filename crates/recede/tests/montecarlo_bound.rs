@@ -16,6 +16,11 @@ const PRIOR_STD: [f64; 2] = [0.1, 0.2];
 const HORIZON: usize = 5;
 
 fn linear(startup: &str) -> Scenario {
+    linear_with(startup, "")
+}
+
+/// The linear scenario with `noise` appended to its `[noise]` table.
+fn linear_with(startup: &str, noise: &str) -> Scenario {
     let text = format!(
         r#"
 name = "linear"
@@ -61,6 +66,7 @@ control_upper = [10.0]
 
 [noise]
 actuator_std = [{ACTUATOR_STD}]
+{noise}
 
 [[sensors]]
 kind = "equations"
@@ -96,7 +102,10 @@ fn kalman(mut p: Matrix2<f64>, first: usize, last: usize) -> Vec<Matrix2<f64>> {
 }
 
 fn check_against_kalman(startup: &str, first: usize, p_first: Matrix2<f64>) {
-    let s = linear(startup);
+    check_scenario_against_kalman(linear(startup), startup, first, p_first);
+}
+
+fn check_scenario_against_kalman(s: Scenario, startup: &str, first: usize, p_first: Matrix2<f64>) {
     let mut noise = s.noise_source(7).unwrap();
     let record = recede::scenario::run(&s, &mut noise, &LoopSettings::default()).unwrap();
     let last = record.steps.len();
@@ -137,6 +146,31 @@ fn on_a_linear_scenario_with_the_growing_start_up_the_bound_is_the_kalman_covari
     check_against_kalman("growing", 0, Matrix2::zeros());
 }
 
+/// The start drawn with a std other than the estimator's prior (0.3 vs 0.1 on p, 0.05 vs
+/// 0.2 on v): the bound is for the true distribution of the start, so it starts from
+/// `diag(start_std^2)`, not from the prior.
+const START_STD: [f64; 2] = [0.3, 0.05];
+
+#[test]
+fn with_a_drawn_start_the_bound_starts_from_the_start_covariance_not_the_prior() {
+    let noise = format!("start_std = [{}, {}]", START_STD[0], START_STD[1]);
+    let s = linear_with("growing", &noise);
+    let p0 = Matrix2::from_diagonal(&Vector2::new(
+        START_STD[0] * START_STD[0],
+        START_STD[1] * START_STD[1],
+    ));
+    check_scenario_against_kalman(s.clone(), "growing", 0, p0);
+    // The seed start-up hands the truth over until `horizon - 1`: the draw changes nothing.
+    let seed = linear_with("seed", &noise);
+    check_scenario_against_kalman(seed, "seed", HORIZON - 1, Matrix2::zeros());
+    // And the run did start off `start`: the truth's first state is the drawn one.
+    let mut noise = s.noise_source(7).unwrap();
+    let record = recede::scenario::run(&s, &mut noise, &LoopSettings::default()).unwrap();
+    let x0 = &record.steps[0].truth;
+    assert!(x0[0] != 0.0 && x0[1] != 0.0, "{x0:?}");
+    assert_eq!(record.steps[0].estimate, [0.0, 0.0]);
+}
+
 #[test]
 fn with_the_seed_start_up_the_bound_starts_from_the_truth_known_at_the_last_known_step() {
     check_against_kalman("seed", HORIZON - 1, Matrix2::zeros());
@@ -154,8 +188,29 @@ fn the_ekf_on_the_seed_task_with_the_growing_start_up_is_not_below_the_bound() {
     ekf_on_the_seed_is_not_below_the_bound(Startup::Growing);
 }
 
-fn ekf_on_the_seed_is_not_below_the_bound(startup: Startup) {
+/// The standard experiment: the truth's start drawn from the EKF's own prior. The bound
+/// then starts from that prior's covariance, and the EKF is not below it.
+#[test]
+fn the_ekf_with_a_start_drawn_from_its_prior_is_not_below_the_bound() {
     let mut s = Scenario::builtin("seed").unwrap();
+    s.noise.start_std = s.estimator.prior_std.clone();
+    ekf_is_not_below_the_bound(s, Startup::Growing);
+}
+
+/// A start drawn wider than the EKF's prior (twice its std): a mismatched prior, and still
+/// a bound, since it is for the true distribution of the start.
+#[test]
+fn the_ekf_with_a_start_drawn_wider_than_its_prior_is_not_below_the_bound() {
+    let mut s = Scenario::builtin("seed").unwrap();
+    s.noise.start_std = s.estimator.prior_std.iter().map(|v| 2.0 * v).collect();
+    ekf_is_not_below_the_bound(s, Startup::Growing);
+}
+
+fn ekf_on_the_seed_is_not_below_the_bound(startup: Startup) {
+    ekf_is_not_below_the_bound(Scenario::builtin("seed").unwrap(), startup);
+}
+
+fn ekf_is_not_below_the_bound(mut s: Scenario, startup: Startup) {
     s.estimator.kind = EstimatorKind::Ekf;
     s.estimator.startup = startup;
     let bound: &montecarlo::BoundFn = &montecarlo::cramer_rao_bound;

@@ -54,7 +54,7 @@ mod tests {
             assert_eq!((d.re, d.eps), (w, 1.0), "{a:e}");
         }
         // The old formula left about 1e284 here.
-        assert!(wrap_angle(1e300).abs() <= PI);
+        assert!(wrap_angle(1e300_f64).abs() <= PI);
         assert!(wrap_angle(f64::NAN).is_nan());
         // No branch to land on: NaN, as before, for the caller to reject.
         assert!(wrap_angle(f64::INFINITY).is_nan());

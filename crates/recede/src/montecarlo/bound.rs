@@ -10,15 +10,26 @@
 //! (the times an estimator produced the estimate, and the final one), so that
 //! RMSE / bound is the estimator's distance to the limit.
 //!
-//! The bound starts from what the estimator is given about the start:
-//! - **growing start-up**: the loop starts the truth at the scenario's `start`, which is also
-//!   the estimator's prior mean, so the initial state is known exactly and the bound starts
-//!   at time 0 from `P0 = 0`. (Starting from `diag(prior_std^2)` would describe a start drawn
-//!   from the prior; with the prior mean equal to the truth the estimators beat that
-//!   "bound", by 10-30 % on the seed task.)
+//! The bound starts from what is true of the start:
+//! - **growing start-up, drawn start** (`noise.start_std`): the truth's first state is
+//!   `start + N(0, diag(start_std^2))`, so the bound starts at time 0 from
+//!   `P0 = diag(start_std^2)`, the covariance of the TRUE start. The bound is on the mean
+//!   squared error of any estimator under that true distribution, so it holds whatever
+//!   prior the estimator assumes (`estimator.prior_std` equal to `start_std` or not): a
+//!   mismatched prior is one more way of being a suboptimal estimator.
+//! - **growing start-up, start at `start`**: the truth starts at the estimator's prior
+//!   mean, so the initial state is known exactly and the bound starts at time 0 from
+//!   `P0 = 0`. (Starting from `diag(prior_std^2)` would describe a drawn start; with the
+//!   prior mean equal to the truth the estimators beat that "bound", by 10-30 % on the seed
+//!   task.)
 //! - **seed start-up**: the truth is known until time `horizon - 1` (the loop hands it to
 //!   the estimator), so the bound starts there from `P = 0` and the first measurement it
-//!   absorbs is the first noisy one, at time `horizon`.
+//!   absorbs is the first noisy one, at time `horizon`; a drawn start changes nothing.
+//!
+//! The time-0 measurement the estimators receive is noise-free (the loop's convention); the
+//! bound absorbs it as a noisy one of the scenario's `sensor_std`, as the estimators weight
+//! it. With a drawn start, an estimator that knew the time-0 measurement exact could beat
+//! the bound; the MHE and the EKF do not know it.
 //!
 //! The bound is for the scenario's Gaussian noise model: the run's own noise draws are not
 //! used, only their distribution.
@@ -115,8 +126,15 @@ impl ModelVisitor for Visitor<'_> {
         } else {
             0
         };
-        // The truth starts at the estimator's prior mean: the initial state is known.
-        let (first, prior) = (known.saturating_sub(1), SMatrix::<f64, NX, NX>::zeros());
+        // The covariance of the truth at `first`: known there (the seed start-up hands it
+        // over, or it is the prior mean), unless the noise draws it.
+        let first = known.saturating_sub(1);
+        let prior = if known == 0 && !s.noise.start_std.is_empty() {
+            let variance = arr::<NX>(&s.noise.start_std).map(|v| v * v);
+            SMatrix::<f64, NX, NX>::from_diagonal(&variance.into())
+        } else {
+            SMatrix::<f64, NX, NX>::zeros()
+        };
         let counted: Vec<bool> = (first..=big_k)
             .map(|k| match r.steps.get(k) {
                 Some(st) => st.estimator.is_some(),

@@ -7,7 +7,10 @@ use std::path::Path;
 
 /// Parses noise CSV text with the columns of `channels`: exactly the header
 /// [`NoiseChannels::header`], then one row per step, steps `0, 1, 2, ...` in order, every
-/// value present and finite. Blank lines are ignored; Windows line ends, a byte-order mark
+/// value present and finite. With start columns (`channels.start`), the header may also
+/// lack them (a file recorded without a start draw: the truth starts at `start`); when
+/// present, step 0's row holds the draw and every later row leaves them empty. Blank lines
+/// are ignored; Windows line ends, a byte-order mark
 /// and spaces around values are accepted.
 pub fn parse_csv(text: &str, channels: &NoiseChannels) -> Result<Vec<StepNoise>, NoiseError> {
     parse_csv_from(text, channels, None)
@@ -44,12 +47,13 @@ fn parse_csv_from(
     channels: &NoiseChannels,
     path: Option<&Path>,
 ) -> Result<Vec<StepNoise>, NoiseError> {
-    let columns = channels.columns();
+    let all_columns = channels.columns();
+    let mut columns = all_columns.clone();
     let header_text = channels.header();
     let error = |line: usize, column: Option<usize>, reason: String| NoiseError::Csv {
         path: path.map(Path::to_path_buf),
         line,
-        column: column.map(|c| (c + 1, columns[c].to_string())),
+        column: column.map(|c| (c + 1, all_columns[c].to_string())),
         reason,
     };
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
@@ -81,6 +85,10 @@ fn parse_csv_from(
     };
     let header_line = line_of(&header);
     let names: Vec<&str> = header.iter().collect();
+    let without_start = columns.len() - channels.start.len();
+    if !channels.start.is_empty() && names == columns[..without_start] {
+        columns.truncate(without_start);
+    }
     if names != columns {
         let mismatch = (0..columns.len()).find(|&c| names.get(c) != Some(&columns[c]));
         let shown = names.join(",");
@@ -114,12 +122,24 @@ fn parse_csv_from(
                 ),
             ));
         }
+        let expected = rows.len();
         for (c, field) in record.iter().enumerate() {
-            if field.is_empty() {
+            let start_column = c >= without_start;
+            if start_column && expected > 0 {
+                if !field.is_empty() {
+                    return Err(error(
+                        line,
+                        Some(c),
+                        format!(
+                            "the start draw belongs on step 0's row only; leave it empty \
+                             here, got {field:?}"
+                        ),
+                    ));
+                }
+            } else if field.is_empty() {
                 return Err(error(line, Some(c), "missing value".into()));
             }
         }
-        let expected = rows.len();
         let step: usize = record[0].parse().map_err(|_| {
             error(
                 line,
@@ -137,7 +157,12 @@ fn parse_csv_from(
             ));
         }
         let mut values = Vec::with_capacity(columns.len() - 1);
-        for (c, field) in record.iter().enumerate().skip(1) {
+        let last = if expected == 0 {
+            columns.len()
+        } else {
+            without_start
+        };
+        for (c, field) in record.iter().enumerate().take(last).skip(1) {
             let v: f64 = field
                 .parse()
                 .map_err(|_| error(line, Some(c), format!("not a number: {field:?}")))?;
@@ -150,10 +175,12 @@ fn parse_csv_from(
             }
             values.push(v);
         }
+        let start = values.split_off(values.len().min(without_start - 1));
         let sensor = values.split_off(na);
         rows.push(StepNoise {
             actuator: values,
             sensor,
+            start,
         });
     }
     if rows.is_empty() {
@@ -184,6 +211,12 @@ pub fn write_csv<W: Write>(
         fields.clear();
         fields.push(k.to_string());
         fields.extend(n.actuator.iter().chain(&n.sensor).map(f64::to_string));
+        let ns = channels.start.len();
+        if k == 0 && n.start.len() == ns {
+            fields.extend(n.start.iter().map(f64::to_string));
+        } else {
+            fields.extend(std::iter::repeat_n(String::new(), ns));
+        }
         w.write_record(&fields).map_err(into_io)?;
     }
     w.flush()

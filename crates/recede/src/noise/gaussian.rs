@@ -11,6 +11,12 @@ const STEP_WORD_SHIFT: u32 = 32;
 /// The ChaCha word position is 68 bits wide, so `2^36` step windows fit in a stream.
 const MAX_GAUSSIAN_STEPS: u128 = 1 << (68 - STEP_WORD_SHIFT);
 
+/// The start-draw streams are numbered from here (`START_STREAM_BASE + state`), apart from
+/// the Gaussian channels' (`0, 1, ...`) and the outliers'
+/// ([`OUTLIER_STREAM_BASE`](super::OUTLIER_STREAM_BASE)), so that drawing the start changes
+/// no other draw.
+pub const START_STREAM_BASE: u64 = 2 << 32;
+
 /// Zero-mean Gaussian actuator and sensor noise from seeded ChaCha8 streams.
 ///
 /// Channel `i` (the actuator channels first, then the sensor channels; the seed's are
@@ -26,6 +32,7 @@ pub struct GaussianNoise {
     streams: Vec<ChaCha8Rng>,
     normals: Vec<Normal<f64>>,
     outliers: Option<Outliers>,
+    start: Vec<(ChaCha8Rng, Normal<f64>)>,
 }
 
 impl GaussianNoise {
@@ -61,6 +68,7 @@ impl GaussianNoise {
             streams,
             normals,
             outliers: None,
+            start: Vec::new(),
         })
     }
 
@@ -78,6 +86,29 @@ impl GaussianNoise {
             });
         }
         self.outliers = Some(Outliers::new(probability, std, self.seed)?);
+        Ok(self)
+    }
+
+    /// The same noise with a draw of the truth's first state: step 0's
+    /// [`StepNoise::start`] holds one zero-mean Gaussian of std `std[i]` (finite, `>= 0`)
+    /// per state `i`, from `ChaCha8Rng::seed_from_u64(seed)` with stream
+    /// [`START_STREAM_BASE`]` + i` at word position 0. The other draws are unchanged.
+    pub fn with_start(mut self, std: &[f64]) -> Result<Self, NoiseError> {
+        let mut start = Vec::with_capacity(std.len());
+        for (i, &s) in std.iter().enumerate() {
+            let invalid = || NoiseError::InvalidStd {
+                name: format!("start[{i}]"),
+                value: s,
+            };
+            if !s.is_finite() || s < 0.0 {
+                return Err(invalid());
+            }
+            let normal = Normal::new(0.0, s).map_err(|_| invalid())?;
+            let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+            rng.set_stream(START_STREAM_BASE + i as u64);
+            start.push((rng, normal));
+        }
+        self.start = start;
         Ok(self)
     }
 
@@ -122,6 +153,21 @@ impl GaussianNoise {
         if let Some(outliers) = &mut self.outliers {
             outliers.add_to(step, &mut sensor);
         }
-        Ok(StepNoise { actuator, sensor })
+        let start = if step == 0 {
+            self.start
+                .iter_mut()
+                .map(|(rng, normal)| {
+                    rng.set_word_pos(0);
+                    normal.sample(rng)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Ok(StepNoise {
+            actuator,
+            sensor,
+            start,
+        })
     }
 }

@@ -11,7 +11,9 @@
 //!   of `(seed, channel, k)`: a run is reproducible bit for bit whatever order the steps are
 //!   sampled in, and the channels never share random numbers. Sensor channels may add
 //!   outliers ([`Outliers`]: a probability and a std per channel) drawn from streams of
-//!   their own, so that every other draw stays as it is; or
+//!   their own, so that every other draw stays as it is, and the truth's first state may be
+//!   drawn around the scenario's start ([`GaussianNoise::with_start`]), again from streams
+//!   of its own, recorded in [`StepNoise::start`] of step 0; or
 //! - [`NoiseSource::Replay`]: a recorded sequence, typically read from a CSV file with the
 //!   header `step,<channels>` ([`NoiseChannels::header`]) by [`read_csv`] and written by
 //!   [`write_csv`] / [`write_csv_file`] so that it reads back bit-exactly.
@@ -38,10 +40,12 @@ mod gaussian;
 mod outlier_tests;
 mod outliers;
 #[cfg(test)]
+mod start_tests;
+#[cfg(test)]
 mod tests;
 
 pub use codec::{parse_csv, read_csv, to_csv_string, write_csv, write_csv_file};
-pub use gaussian::GaussianNoise;
+pub use gaussian::{GaussianNoise, START_STREAM_BASE};
 pub use outliers::{Outliers, OUTLIER_STREAM_BASE};
 
 use std::path::{Path, PathBuf};
@@ -53,6 +57,11 @@ pub struct StepNoise {
     pub actuator: Vec<f64>,
     /// Sensor noise, one value per measurement output, added to the measurement.
     pub sensor: Vec<f64>,
+    /// The draw of the truth's first state around the scenario's `start`, one value per
+    /// state (`noise.start_std`): filled on step 0 only, and only when the start is drawn;
+    /// empty otherwise (the truth starts at `start`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start: Vec<f64>,
 }
 
 impl StepNoise {
@@ -61,6 +70,7 @@ impl StepNoise {
         Self {
             actuator: vec![0.0; actuators],
             sensor: vec![0.0; sensors],
+            start: Vec::new(),
         }
     }
 }
@@ -72,6 +82,9 @@ pub struct NoiseChannels {
     pub actuator: Vec<String>,
     /// One name per measurement output (the sensors' noise names).
     pub sensor: Vec<String>,
+    /// `start_<state>` for every state when the run draws its start (`noise.start_std`),
+    /// empty otherwise. These columns come last and hold a value on step 0's row only.
+    pub start: Vec<String>,
 }
 
 impl NoiseChannels {
@@ -80,6 +93,7 @@ impl NoiseChannels {
         Self {
             actuator: vec!["dv".into(), "domega".into()],
             sensor: vec!["dr".into(), "dalpha".into()],
+            start: Vec::new(),
         }
     }
 
@@ -88,7 +102,15 @@ impl NoiseChannels {
         Self {
             actuator: controls.iter().map(|c| format!("d{c}")).collect(),
             sensor,
+            start: Vec::new(),
         }
+    }
+
+    /// The same channels with the start columns `start_<state>` of a run that draws its
+    /// truth's first state.
+    pub fn with_start(mut self, states: &[String]) -> Self {
+        self.start = states.iter().map(|s| format!("start_{s}")).collect();
+        self
     }
 
     /// Every CSV column: `step`, then the actuator and the sensor channels.
@@ -96,6 +118,7 @@ impl NoiseChannels {
         std::iter::once("step")
             .chain(self.actuator.iter().map(String::as_str))
             .chain(self.sensor.iter().map(String::as_str))
+            .chain(self.start.iter().map(String::as_str))
             .collect()
     }
 
@@ -167,6 +190,14 @@ pub enum NoiseError {
         /// The channels the run needs.
         expected: usize,
         /// The channels the row has.
+        got: usize,
+    },
+    /// A recorded start draw has another length than the run's state.
+    #[error("the noise's start draw has {got} values, the run has {expected} states")]
+    Start {
+        /// The states of the run.
+        expected: usize,
+        /// The values of the draw.
         got: usize,
     },
     /// A step beyond the range of the Gaussian streams (2^36 steps) was asked for.

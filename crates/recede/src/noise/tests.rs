@@ -10,6 +10,7 @@ fn sn(v: [f64; 4]) -> StepNoise {
     StepNoise {
         actuator: vec![v[0], v[1]],
         sensor: vec![v[2], v[3]],
+        start: Vec::new(),
     }
 }
 

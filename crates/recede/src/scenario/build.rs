@@ -310,6 +310,7 @@ where
         config: LoopConfig {
             dt: s.dt,
             start: arr(&s.start),
+            draws_start: !s.noise.start_std.is_empty(),
             goal: arr(&s.goal),
             goal_tolerance: s.goal_tolerance,
             max_steps: s.steps_limit(),

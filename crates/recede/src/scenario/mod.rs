@@ -268,6 +268,14 @@ pub struct NoiseConfig {
     /// `outlier_probability` is.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub outlier_std: Vec<f64>,
+    /// Per state, the std of the truth's first state around `start` (each `>= 0`; default
+    /// empty: the truth starts exactly at `start`). The truth then starts at
+    /// `start + N(0, diag(start_std^2))`, angles wrapped, drawn from streams of its own
+    /// (see [`crate::noise::GaussianNoise::with_start`]) and recorded in the noise file,
+    /// while the estimator still starts from `start` with its prior: the standard
+    /// `x0 ~ N(x̂0, P0)` experiment when `start_std = estimator.prior_std`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start_std: Vec<f64>,
 }
 
 /// One `[[obstacles]]` entry: a round obstacle in the plane.
@@ -521,12 +529,16 @@ impl Scenario {
             .collect()
     }
 
-    /// Seeded Gaussian noise with this scenario's standard deviations, and its sensor
-    /// outliers (`noise.outlier_probability`, `noise.outlier_std`) if any.
+    /// Seeded Gaussian noise with this scenario's standard deviations, its sensor
+    /// outliers (`noise.outlier_probability`, `noise.outlier_std`) if any, and the draw of
+    /// the truth's start (`noise.start_std`) if any.
     pub fn noise_source(&self, seed: u64) -> Result<NoiseSource, NoiseError> {
         let mut g = GaussianNoise::new(&self.noise.actuator_std, &self.sensor_std(), seed)?;
         if !self.noise.outlier_probability.is_empty() {
             g = g.with_outliers(&self.noise.outlier_probability, &self.noise.outlier_std)?;
+        }
+        if !self.noise.start_std.is_empty() {
+            g = g.with_start(&self.noise.start_std)?;
         }
         Ok(NoiseSource::Gaussian(g))
     }

@@ -21,8 +21,13 @@ pub type Reference<const NX: usize, const NU: usize> =
 pub struct LoopConfig<const NX: usize> {
     /// Sample time, s.
     pub dt: f64,
-    /// Initial ground truth and estimate.
+    /// The estimator's initial estimate, and the initial ground truth unless the noise
+    /// draws it (see `draws_start`).
     pub start: [f64; NX],
+    /// Whether the truth's first state is `start` plus the noise's start draw
+    /// ([`StepNoise::start`](crate::noise::StepNoise::start) of step 0; the noise file then
+    /// has `start_<state>` columns). A noise without a draw starts the truth at `start`.
+    pub draws_start: bool,
     /// The goal: the run stops once the estimate is within `goal_tolerance` of it.
     pub goal: [f64; NX],
     /// See `goal`; the distance is [`state_distance`].
@@ -74,7 +79,12 @@ where
 
     /// The names of the noise channels: `d<control>`, then the sensors' noise names.
     pub fn noise_channels(&self) -> NoiseChannels {
-        NoiseChannels::new(&self.plant.control_names(), self.sensor.noise_names())
+        let channels = NoiseChannels::new(&self.plant.control_names(), self.sensor.noise_names());
+        if self.config.draws_start {
+            channels.with_start(&self.plant.state_names())
+        } else {
+            channels
+        }
     }
 
     fn set_reference(&mut self, t: f64) {
@@ -96,7 +106,26 @@ where
         let angles = self.plant.angle_states();
         let limit = cfg.max_steps;
 
+        // Step 0's noise is drawn before the loop for its start draw; the Gaussian draws
+        // are pure functions of the step, so this changes no number.
+        let mut first = Some(noise.sample(0)?);
         let mut truth = cfg.start;
+        if let Some(offset) = first.as_ref().map(|n| &n.start).filter(|s| !s.is_empty()) {
+            if offset.len() != NX {
+                return Err(SimError::Noise(NoiseError::Start {
+                    expected: NX,
+                    got: offset.len(),
+                }));
+            }
+            for i in 0..NX {
+                let x = truth[i] + offset[i];
+                truth[i] = if angles[i] {
+                    crate::model::wrap_angle(x)
+                } else {
+                    x
+                };
+            }
+        }
         let mut estimate = cfg.start;
         let mut y_clean = vec![0.0; ny];
         self.sensor.simulate_into(&truth, &mut y_clean);
@@ -117,7 +146,10 @@ where
                 .iter()
                 .map(|x| x.to_vec())
                 .collect();
-            let n = noise.sample(step)?;
+            let n = match first.take() {
+                Some(n) => n,
+                None => noise.sample(step)?,
+            };
             if n.actuator.len() != NU || n.sensor.len() != ny {
                 return Err(SimError::Noise(NoiseError::Channels {
                     step,

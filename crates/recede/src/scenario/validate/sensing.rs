@@ -1,6 +1,8 @@
 //! The rules of the sensors and the `[noise]` table.
 
-use super::{at, fail, finite_all, length, non_negative_all, positive, positive_all, Check};
+use super::{
+    at, fail, finite_all, length, non_negative_all, per_state, positive, positive_all, Check,
+};
 use crate::scenario::{Scenario, ScenarioError, SensorConfig, Weighting};
 
 /// The sensors: the seed's default needs `noise.sensor_std`; listed sensors bring their
@@ -106,6 +108,17 @@ fn weights_finite(field: &str, stds: &[f64], weighting: Weighting) -> Check {
 
 pub(super) fn noise(s: &Scenario) -> Check {
     positive_all("noise.actuator_std", &s.noise.actuator_std)?;
+    if !s.noise.start_std.is_empty() {
+        let info = s.model_info();
+        let what = per_state(&info);
+        length(
+            "noise.start_std",
+            &s.noise.start_std,
+            info.states.len(),
+            &what,
+        )?;
+        non_negative_all("noise.start_std", &s.noise.start_std)?;
+    }
     let w = s.estimator.weighting;
     weights_finite("noise.actuator_std", &s.noise.actuator_std, w)?;
     if s.sensors.is_empty() {

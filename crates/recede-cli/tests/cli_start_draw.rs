@@ -1,0 +1,123 @@
+//! `noise.start_std` through the CLI: a run whose truth starts from a draw replays exactly
+//! from its noise file (the draw is in it), and bad values are refused by `check`, `run` and
+//! `montecarlo` alike (exit 2, the field and value named, nothing left behind).
+
+mod cli_support;
+
+use std::fs;
+
+use cli_support::*;
+
+const NOISE: &str = "[noise]\n";
+
+fn seed_with(line: &str) -> String {
+    let preset = recede::scenario::builtin_toml("seed").unwrap();
+    assert!(preset.contains(NOISE));
+    preset.replacen(NOISE, &format!("{NOISE}{line}\n"), 1)
+}
+
+#[test]
+fn a_drawn_start_run_replays_exactly_from_its_noise_file() {
+    let cwd = fresh_dir("start_replay");
+    fs::write(
+        cwd.join("drawn.toml"),
+        seed_with("start_std = [0.1, 0.1, 0.1]"),
+    )
+    .unwrap();
+    let run = |extra: &[&str], out: &str| {
+        let mut args = vec![
+            "run",
+            "--scenario",
+            "drawn.toml",
+            "--no-plots",
+            "--no-timing",
+        ];
+        args.extend(extra);
+        args.extend(["--out", out]);
+        success(&recede(&cwd, &args));
+        cwd.join(out)
+    };
+    let original = run(&["--seed", "3"], "live");
+    let noise = fs::read_to_string(original.join("noise.csv")).unwrap();
+    let mut lines = noise.lines();
+    assert_eq!(
+        lines.next(),
+        Some("step,dv,domega,dr,dalpha,start_px,start_py,start_theta")
+    );
+    let draw: Vec<f64> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .skip(5)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(draw.len(), 3);
+    assert!(lines.all(|l| l.ends_with(",,,")));
+    // steps.csv's first row holds the truth: the drawn start, not [0, 0, 0].
+    let steps = fs::read_to_string(original.join("steps.csv")).unwrap();
+    let header: Vec<&str> = steps.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = steps.lines().nth(1).unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let truth_px: f64 = row[column("px")].parse().unwrap();
+    assert_eq!(truth_px, draw[0]);
+
+    let file = original.join("noise.csv");
+    let replay = run(&["--noise", file.to_str().unwrap()], "replay");
+    for f in ["steps.csv", "noise.csv"] {
+        assert_eq!(
+            fs::read(original.join(f)).unwrap(),
+            fs::read(replay.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let other = run(&["--seed", "4"], "other");
+    assert_ne!(
+        fs::read(original.join("noise.csv"))
+            .unwrap()
+            .split(|b| *b == b'\n')
+            .nth(1),
+        fs::read(other.join("noise.csv"))
+            .unwrap()
+            .split(|b| *b == b'\n')
+            .nth(1)
+    );
+}
+
+#[test]
+fn bad_start_stds_are_refused_by_every_command() {
+    for (line, expected) in [
+        (
+            "start_std = [0.1, 0.1]",
+            "noise.start_std: has 2 entries, expected 3 (one per state",
+        ),
+        (
+            "start_std = [0.1, -0.2, 0.1]",
+            "noise.start_std[1]: must not be negative, got -0.2",
+        ),
+        (
+            "start_std = [0.1, 0.1, nan]",
+            "noise.start_std[2]: must be a number, got nan",
+        ),
+        (
+            "start_std = [inf, 0.1, 0.1]",
+            "noise.start_std[0]: must be finite, got inf",
+        ),
+    ] {
+        let cwd = fresh_dir("start_bad");
+        let file = cwd.join("bad.toml");
+        fs::write(&file, seed_with(line)).unwrap();
+        let path = file.to_str().unwrap();
+        for args in [
+            vec!["scenario", "check", path],
+            vec!["run", "--scenario", path, "--no-plots"],
+            vec!["montecarlo", "--scenario", path, "--runs", "2"],
+        ] {
+            let err = bad_input(&recede(&cwd, &args));
+            assert!(
+                err.contains(expected),
+                "{args:?}: {expected:?} missing from\n{err}"
+            );
+            assert_eq!(entries(&cwd), ["bad.toml"], "{args:?} left files behind");
+        }
+    }
+}
