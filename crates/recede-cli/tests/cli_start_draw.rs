@@ -58,8 +58,10 @@ fn a_drawn_start_run_replays_exactly_from_its_noise_file() {
     let header: Vec<&str> = steps.lines().next().unwrap().split(',').collect();
     let row: Vec<&str> = steps.lines().nth(1).unwrap().split(',').collect();
     let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let truth_px: f64 = row[column("px")].parse().unwrap();
+    let truth_px: f64 = row[column("truth_px")].parse().unwrap();
     assert_eq!(truth_px, draw[0]);
+    let est_px: f64 = row[column("est_px")].parse().unwrap();
+    assert_eq!(est_px, 0.0);
 
     let file = original.join("noise.csv");
     let replay = run(&["--noise", file.to_str().unwrap()], "replay");
