@@ -20,7 +20,7 @@
 //! a draw of their prior about the true start instead of the true start itself.
 
 use recede::estimator::Estimator;
-use recede::model::{wrap_angle, Unicycle};
+use recede::model::{wrap_angle, Discretized, Unicycle};
 use recede::scenario::build::{estimator, try_sensors};
 use recede::scenario::{run, ArrivalKind, EstimatorKind, Scenario};
 use recede::sim::LoopSettings;
@@ -160,9 +160,13 @@ fn main() {
             if let Some(t) = tweak.tolerance {
                 settings.tolerance = t;
             }
-            let mut est: Box<dyn Estimator<3, 2> + Send> =
-                estimator::<Unicycle, 3, 2>(Unicycle, sensors.clone(), s, settings)
-                    .expect("an estimator");
+            let mut est: Box<dyn Estimator<3, 2> + Send> = estimator(
+                Discretized::new(Unicycle, s.dt, s.integrator),
+                sensors.clone(),
+                s,
+                settings,
+            )
+            .expect("an estimator");
             let x0: [f64; 3] = std::array::from_fn(|i| s.start[i]);
             est.start(x0, &steps[0].measurement);
             let mut sq = [0.0; 3];
