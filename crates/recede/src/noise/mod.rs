@@ -223,6 +223,9 @@ fn column_suffix(column: &Option<(usize, String)>) -> String {
 }
 
 /// Where a run's noise comes from.
+// One source per run, made once and moved into the loop: its size costs nothing, and boxing
+// the seeded streams would only add an indirection to every draw.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum NoiseSource {
     /// Seeded Gaussian noise.
