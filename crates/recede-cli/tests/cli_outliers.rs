@@ -74,19 +74,7 @@ fn bad_robust_fields_are_refused_by_every_command() {
         let cwd = fresh_dir("outliers_bad");
         let file = cwd.join("bad.toml");
         fs::write(&file, preset.replacen(from, to, 1)).unwrap();
-        let path = file.to_str().unwrap();
-        for args in [
-            vec!["scenario", "check", path],
-            vec!["run", "--scenario", path, "--no-plots"],
-            vec!["montecarlo", "--scenario", path, "--runs", "2"],
-        ] {
-            let err = bad_input(&recede(&cwd, &args));
-            assert!(
-                err.contains(expected),
-                "{args:?}: {expected:?} missing from\n{err}"
-            );
-            assert_eq!(entries(&cwd), ["bad.toml"], "{args:?} left files behind");
-        }
+        refused_by_every_command(&cwd, &file, expected);
     }
 }
 

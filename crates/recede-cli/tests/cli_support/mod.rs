@@ -63,6 +63,26 @@ pub fn bad_input(out: &Output) -> String {
     err
 }
 
+/// Asserts that `scenario check`, `run` and `montecarlo` each refuse the scenario file
+/// `file` in `cwd` with exit 2 and a message containing `expected`, and leave nothing but
+/// that file behind.
+pub fn refused_by_every_command(cwd: &Path, file: &Path, expected: &str) {
+    let path = file.to_str().unwrap();
+    let name = file.file_name().unwrap().to_string_lossy().into_owned();
+    for args in [
+        vec!["scenario", "check", path],
+        vec!["run", "--scenario", path, "--no-plots"],
+        vec!["montecarlo", "--scenario", path, "--runs", "2"],
+    ] {
+        let err = bad_input(&recede(cwd, &args));
+        assert!(
+            err.contains(expected),
+            "{args:?}: {expected:?} missing from\n{err}"
+        );
+        assert_eq!(entries(cwd), [name.as_str()], "{args:?} left files behind");
+    }
+}
+
 /// The names in `dir`, sorted (hidden ones included).
 pub fn entries(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = fs::read_dir(dir)
