@@ -42,7 +42,7 @@ fn a_drawn_start_run_replays_exactly_from_its_noise_file() {
     let mut lines = noise.lines();
     assert_eq!(
         lines.next(),
-        Some("step,dv,domega,dr,dalpha,start_px,start_py,start_theta")
+        Some("step,dv,domega,dr,dalpha,start_px,start_py,start_theta,y0_dr,y0_dalpha")
     );
     let draw: Vec<f64> = lines
         .next()
@@ -51,17 +51,28 @@ fn a_drawn_start_run_replays_exactly_from_its_noise_file() {
         .skip(5)
         .map(|v| v.parse().unwrap())
         .collect();
-    assert_eq!(draw.len(), 3);
-    assert!(lines.all(|l| l.ends_with(",,,")));
-    // steps.csv's first row holds the truth: the drawn start, not [0, 0, 0].
+    assert_eq!(draw.len(), 5, "the start and the first measurement's noise");
+    assert!(lines.all(|l| l.ends_with(",,,,,")));
+    // steps.csv's first row holds the truth: the drawn start, not [0, 0, 0]; and the first
+    // measurement as the estimator got it, the noise-free one plus the y0_ noise.
     let steps = fs::read_to_string(original.join("steps.csv")).unwrap();
     let header: Vec<&str> = steps.lines().next().unwrap().split(',').collect();
     let row: Vec<&str> = steps.lines().nth(1).unwrap().split(',').collect();
     let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let truth_px: f64 = row[column("truth_px")].parse().unwrap();
-    assert_eq!(truth_px, draw[0]);
-    let est_px: f64 = row[column("est_px")].parse().unwrap();
-    assert_eq!(est_px, 0.0);
+    let value = |name: &str| -> f64 { row[column(name)].parse().unwrap() };
+    assert_eq!(value("truth_px"), draw[0]);
+    assert_eq!(value("est_px"), 0.0);
+    let outputs: Vec<&str> = header
+        .iter()
+        .filter_map(|h| h.strip_suffix("_clean"))
+        .collect();
+    assert_eq!(outputs.len(), 2, "{header:?}");
+    for (j, name) in outputs.iter().enumerate() {
+        let clean = value(&format!("{name}_clean"));
+        let used = value(&format!("{name}_meas"));
+        assert_eq!(used, clean + draw[3 + j], "{name}");
+        assert_ne!(used, clean, "{name}");
+    }
 
     let file = original.join("noise.csv");
     let replay = run(&["--noise", file.to_str().unwrap()], "replay");

@@ -1,12 +1,15 @@
 //! The estimation limit in the Monte Carlo ([`montecarlo::cramer_rao_bound`]): on a
 //! linear-Gaussian scenario (a double integrator written as equations, a linear position
 //! sensor) the bound along a run is the Kalman filter's covariance, computed here by hand,
-//! at every time, for both start-ups; and on the seed scenario the EKF's RMSE is not below
-//! the bound (on average over seeds, with a tolerance for the finite sample).
+//! at every time, for both start-ups; with the start drawn from the filter's own prior (and
+//! every measurement noisy, `y_0` included) the Kalman filter attains the bound, at every
+//! time and in RMSE, within the Monte Carlo error derived here from the filter's own error
+//! covariances; and no estimator's RMSE is below the bound by more than a few standard
+//! errors, on the linear case and on the seed task.
 
 use nalgebra::{Matrix2, RowVector2, Vector2};
 use recede::montecarlo::{self, bound_trace, Options};
-use recede::scenario::{EstimatorKind, Scenario, Startup};
+use recede::scenario::{ArrivalKind, EstimatorKind, Scenario, Startup, Weighting};
 use recede::sim::LoopSettings;
 
 const DT: f64 = 0.1;
@@ -83,22 +86,38 @@ std = [{SENSOR_STD}]
 
 /// The Kalman filter's covariance recursion, by hand: `P_k` after the measurement of time
 /// `k`, for `k = first ..= last`, from `p` before the measurement of time `first`.
-fn kalman(mut p: Matrix2<f64>, first: usize, last: usize) -> Vec<Matrix2<f64>> {
+fn kalman(p: Matrix2<f64>, first: usize, last: usize) -> Vec<Matrix2<f64>> {
+    kalman_with_transitions(p, first, last).0
+}
+
+/// [`kalman`], and the error transitions `F_k = (I - G_k H) A` (`F_first` = identity): the
+/// filter's error is `e_k = F_k e_(k-1) + (noise of time k)`, so that
+/// `Cov(e_k, e_j) = F_k ... F_(j+1) P_j` for `j <= k`.
+fn kalman_with_transitions(
+    mut p: Matrix2<f64>,
+    first: usize,
+    last: usize,
+) -> (Vec<Matrix2<f64>>, Vec<Matrix2<f64>>) {
     let a = Matrix2::new(1.0, DT, 0.0, 1.0);
     let b = Vector2::new(0.0, DT);
     let h = RowVector2::new(1.0, 0.0);
     let r = SENSOR_STD * SENSOR_STD;
     let mut out = Vec::new();
+    let mut transitions = Vec::new();
     for k in first..=last {
+        let mut transition = Matrix2::identity();
         if k > first {
             p = a * p * a.transpose() + b * b.transpose() * (ACTUATOR_STD * ACTUATOR_STD);
+            transition = a;
         }
         let s = (h * p * h.transpose())[(0, 0)] + r;
         let gain = p * h.transpose() / s;
-        p = (Matrix2::identity() - gain * h) * p;
+        let update = Matrix2::identity() - gain * h;
+        p = update * p;
         out.push(p);
+        transitions.push(update * transition);
     }
-    out
+    (out, transitions)
 }
 
 fn check_against_kalman(startup: &str, first: usize, p_first: Matrix2<f64>) {
@@ -251,5 +270,188 @@ fn ekf_ratio_within(mut s: Scenario, startup: Startup, upper: f64) {
             .as_ref()
             .expect("every run has a bound");
         assert!(b.iter().all(|v| v.is_finite() && *v > 0.0), "{b:?}");
+    }
+}
+
+/// The linear scenario with the start drawn from the estimator's own prior
+/// (`start_std = prior_std`), growing start-up, the given estimator; the MHE's the
+/// propagated (`kalman`) arrival cost, inverse-covariance weights and no bounds, so that
+/// on this linear-Gaussian problem it is a Kalman filter too.
+fn linear_drawn(kind: EstimatorKind) -> Scenario {
+    let noise = format!("start_std = [{}, {}]", PRIOR_STD[0], PRIOR_STD[1]);
+    let mut s = linear_with("growing", &noise);
+    s.estimator.kind = kind;
+    s.estimator.arrival = Some(ArrivalKind::Kalman);
+    s.estimator.weighting = Weighting::InverseCovariance;
+    s.estimator.control_lower = vec![f64::NEG_INFINITY];
+    s.estimator.control_upper = vec![f64::INFINITY];
+    s.validate().expect("valid");
+    s
+}
+
+/// Runs of the linear scenario: per seed, the squared error `e_k[i]^2` of every time the
+/// estimator produced (times `1..=K`), the run's RMSE and its bound.
+struct LinearRuns {
+    errors: Vec<Vec<[f64; 2]>>,
+    rmse: Vec<[f64; 2]>,
+    bound: Vec<[f64; 2]>,
+}
+
+fn linear_runs(s: &Scenario, seeds: std::ops::Range<u64>) -> LinearRuns {
+    let mut out = LinearRuns {
+        errors: Vec::new(),
+        rmse: Vec::new(),
+        bound: Vec::new(),
+    };
+    for seed in seeds {
+        let mut noise = s.noise_source(seed).unwrap();
+        let r = recede::scenario::run(s, &mut noise, &LoopSettings::default()).unwrap();
+        assert_eq!(r.steps.len(), STEPS, "seed {seed}: the run lasts the duration");
+        assert!(r.steps[1..].iter().all(|st| st.estimator.is_some()));
+        let sq = |est: &[f64], truth: &[f64]| [0, 1].map(|i| (est[i] - truth[i]).powi(2));
+        let mut e: Vec<[f64; 2]> = r.steps[1..]
+            .iter()
+            .map(|st| sq(&st.estimate, &st.truth))
+            .collect();
+        e.push(sq(&r.final_estimate, &r.final_truth));
+        out.errors.push(e);
+        out.rmse.push([r.summary.rmse[0], r.summary.rmse[1]]);
+        let b = montecarlo::cramer_rao_bound(s, &r).expect("a bound");
+        out.bound.push([b[0], b[1]]);
+    }
+    out
+}
+
+/// The linear scenario's runs last `duration / dt` steps: the goal tolerance is never met.
+const STEPS: usize = 30;
+
+/// The seeds of the linear Monte Carlo: each run is 30 steps of a 2-state problem, so 400
+/// take a fraction of a second, and resolve a 10 % shortfall in the early times' error.
+const LINEAR_SEEDS: u64 = 400;
+
+/// The bound's variance at times `1..=K` of the linear scenario with the drawn start, the
+/// filter's error covariances between those times for state `i` (`C[k][j] =
+/// Cov(e_k[i], e_j[i])`).
+fn linear_error_covariance(i: usize) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let p0 = Matrix2::from_diagonal(&Vector2::new(
+        PRIOR_STD[0] * PRIOR_STD[0],
+        PRIOR_STD[1] * PRIOR_STD[1],
+    ));
+    let (p, f) = kalman_with_transitions(p0, 0, STEPS);
+    let n = STEPS + 1;
+    let mut c = vec![vec![0.0; n]; n];
+    for j in 0..n {
+        let mut m = p[j];
+        c[j][j] = m[(i, i)];
+        for k in j + 1..n {
+            m = f[k] * m;
+            c[k][j] = m[(i, i)];
+            c[j][k] = m[(i, i)];
+        }
+    }
+    let variance = p.iter().map(|p| p[(i, i)]).collect::<Vec<_>>();
+    // Time 0's estimate is the prior mean, not the filter's: it does not count.
+    let c = c[1..].iter().map(|row| row[1..].to_vec()).collect();
+    (variance[1..].to_vec(), c)
+}
+
+fn mean_and_se(v: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    let n = v.clone().count() as f64;
+    let mean = v.clone().sum::<f64>() / n;
+    let var = v.map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// The Kalman filter with its prior the truth's start distribution is the minimum mean
+/// squared error estimator, and on a linear-Gaussian problem the bound is its covariance:
+/// at every time `E[e_k^2] = P_k`. A Gaussian `e` has `Var(e^2 / P) = 2`, so over `n`
+/// seeds the mean of `e_k^2 / P_k` is 1 within `z sqrt(2 / n)`; `z = 4.5` over the 60
+/// (time, state) pairs leaves a false alarm of about `60 * 7e-6`. A noise-free `y_0`
+/// (which the loop gave before) puts the mean at time 1 at 0.66 in p (8 standard errors).
+#[test]
+fn on_a_linear_gaussian_scenario_the_kalman_filter_attains_the_bound_at_every_time() {
+    let s = linear_drawn(EstimatorKind::Ekf);
+    let runs = linear_runs(&s, 0..LINEAR_SEEDS);
+    let tolerance = 4.5 * (2.0 / LINEAR_SEEDS as f64).sqrt();
+    for i in 0..2 {
+        let (variance, _) = linear_error_covariance(i);
+        for (k, p) in variance.iter().enumerate() {
+            let ratio = runs.errors.iter().map(|e| e[k][i]).sum::<f64>() / LINEAR_SEEDS as f64 / p;
+            assert!(
+                (ratio - 1.0).abs() <= tolerance,
+                "state {i}, time {}: mean e^2 / P = {ratio} (tolerance {tolerance})",
+                k + 1
+            );
+        }
+    }
+}
+
+/// The same in the Monte Carlo's terms: per run `(RMSE / bound)^2 = mean_k e_k^2 /
+/// mean_k P_k` has expectation exactly 1 for the Kalman filter, and variance
+/// `2 sum_(k,j) Cov(e_k, e_j)^2 / (K mean_k P_k)^2` (Gaussian errors), computed from the
+/// filter's error transitions; the mean over the seeds is 1 within 4 of its standard errors.
+/// The MHE with the propagated arrival cost is a Kalman filter here too, and is held to
+/// the same. (The mean of RMSE / bound itself is a little below 1 for the optimal
+/// estimator, by Jensen's inequality: about `Var / 8`.)
+#[test]
+fn on_a_linear_gaussian_scenario_the_kalman_filter_and_the_mhe_have_rmse_at_the_bound() {
+    for kind in [EstimatorKind::Ekf, EstimatorKind::Mhe] {
+        let s = linear_drawn(kind);
+        let runs = linear_runs(&s, 0..LINEAR_SEEDS);
+        for i in 0..2 {
+            let (variance, c) = linear_error_covariance(i);
+            let k = variance.len() as f64;
+            let b2 = variance.iter().sum::<f64>() / k;
+            for b in &runs.bound {
+                assert!((b[i] * b[i] - b2).abs() <= 1e-12 * b2, "{kind:?}: {b:?}");
+            }
+            let sum_sq: f64 = c.iter().flatten().map(|v| v * v).sum();
+            let sd = (2.0 * sum_sq).sqrt() / (k * b2);
+            let se = sd / (LINEAR_SEEDS as f64).sqrt();
+            let squared = runs
+                .rmse
+                .iter()
+                .zip(&runs.bound)
+                .map(|(r, b)| (r[i] / b[i]).powi(2));
+            let (mean, sample_se) = mean_and_se(squared);
+            assert!(
+                (mean - 1.0).abs() <= 4.0 * se,
+                "{kind:?}, state {i}: mean (RMSE / bound)^2 = {mean}, SE {se}"
+            );
+            // The derived spread is the one the runs show (its own SE is about 1/sqrt(2n)
+            // relative for Gaussian, more with the heavier tail of a sum of squares).
+            assert!(
+                (sample_se / se - 1.0).abs() < 0.25,
+                "{kind:?}, state {i}: sample SE {sample_se} vs derived {se}"
+            );
+        }
+    }
+}
+
+/// No estimator beats the bound by more than the Monte Carlo error: a mismatched prior
+/// (the EKF told a prior 3x wider or narrower than the start's spread) and the MHE with
+/// the fixed arrival weight are suboptimal, so their mean RMSE / bound is at least
+/// `1 - 3 SE` (the sample standard error over the seeds; the Jensen shortfall is well
+/// inside that).
+#[test]
+fn on_a_linear_gaussian_scenario_no_estimator_is_below_the_bound() {
+    let mut cases = Vec::new();
+    for factor in [3.0, 1.0 / 3.0] {
+        let mut s = linear_drawn(EstimatorKind::Ekf);
+        s.estimator.prior_std = PRIOR_STD.iter().map(|v| v * factor).collect();
+        cases.push((format!("ekf, prior x {factor}"), s));
+    }
+    let mut fixed = linear_drawn(EstimatorKind::Mhe);
+    fixed.estimator.arrival = Some(ArrivalKind::Fixed);
+    cases.push(("mhe, fixed arrival".into(), fixed));
+    for (name, s) in cases {
+        let runs = linear_runs(&s, 0..LINEAR_SEEDS / 2);
+        for i in 0..2 {
+            let (mean, se) = mean_and_se(runs.rmse.iter().zip(&runs.bound).map(|(r, b)| r[i] / b[i]));
+            assert!(
+                mean >= 1.0 - 3.0 * se,
+                "{name}, state {i}: mean RMSE / bound {mean}, SE {se}"
+            );
+        }
     }
 }

@@ -11,25 +11,30 @@
 //! RMSE / bound is the estimator's distance to the limit.
 //!
 //! The bound starts from what is true of the start:
-//! - **growing start-up, drawn start** (`noise.start_std`): the truth's first state is
-//!   `start + N(0, diag(start_std^2))`, so the bound starts at time 0 from
-//!   `P0 = diag(start_std^2)`, the covariance of the TRUE start. The bound is on the mean
-//!   squared error of any estimator under that true distribution, so it holds whatever
-//!   prior the estimator assumes (`estimator.prior_std` equal to `start_std` or not): a
-//!   mismatched prior is one more way of being a suboptimal estimator.
+//! - **growing start-up, drawn start** (`noise.start_std`): the experiment is
+//!   `x_0 ~ N(start, diag(start_std^2))`, every measurement noisy from `y_0` on (the loop
+//!   adds the noise's first-measurement draw to `y_0`), and the estimator starting from
+//!   `start` with its prior `diag(estimator.prior_std^2)`. The bound starts at time 0 from
+//!   `P0 = diag(start_std^2)`, the covariance of the TRUE start, and absorbs `y_0` with the
+//!   scenario's `sensor_std`. It is on the mean squared error of any estimator under that
+//!   true distribution, so it holds whatever prior the estimator assumes: with
+//!   `prior_std = start_std` the estimator's prior is the truth's distribution (on a
+//!   linear-Gaussian scenario the Kalman filter then attains the bound), a mismatched prior
+//!   is one more way of being a suboptimal estimator.
 //! - **growing start-up, start at `start`**: the truth starts at the estimator's prior
 //!   mean, so the initial state is known exactly and the bound starts at time 0 from
-//!   `P0 = 0`. (Starting from `diag(prior_std^2)` would describe a drawn start; with the
-//!   prior mean equal to the truth the estimators beat that "bound", by 10-30 % on the seed
-//!   task.)
-//! - **seed start-up**: the truth is known until time `horizon - 1` (the loop hands it to
-//!   the estimator), so the bound starts there from `P = 0` and the first measurement it
-//!   absorbs is the first noisy one, at time `horizon`; a drawn start changes nothing.
+//!   `P0 = 0` (`y_0`, noise-free then, adds nothing to a known state). (Starting from
+//!   `diag(prior_std^2)` would describe a drawn start; with the prior mean equal to the
+//!   truth the estimators beat that "bound", by 10-30 % on the seed task.)
+//! - **seed start-up**: the truth is known until time `horizon - 1` (the loop hands it and
+//!   noise-free measurements to the estimator), so the bound starts there from `P = 0` and
+//!   the first measurement it absorbs is the first noisy one, at time `horizon`; a drawn
+//!   start changes nothing.
 //!
-//! The time-0 measurement the estimators receive is noise-free (the loop's convention); the
-//! bound absorbs it as a noisy one of the scenario's `sensor_std`, as the estimators weight
-//! it. With a drawn start, an estimator that knew the time-0 measurement exact could beat
-//! the bound; the MHE and the EKF do not know it.
+//! The Jacobians are taken along each run's own truth and the per-run bound is averaged over
+//! the runs; on a nonlinear scenario that is the usual trajectory-conditional form of the
+//! recursion, not the expectation over the start's distribution (where the sensor is most
+//! nonlinear, near a beacon, the two differ).
 //!
 //! The bound is for the scenario's Gaussian noise model: the run's own noise draws are not
 //! used, only their distribution.

@@ -7,11 +7,13 @@ use std::path::Path;
 
 /// Parses noise CSV text with the columns of `channels`: exactly the header
 /// [`NoiseChannels::header`], then one row per step, steps `0, 1, 2, ...` in order, every
-/// value present and finite. With start columns (`channels.start`), the header may also
-/// lack them (a file recorded without a start draw: the truth starts at `start`); when
-/// present, step 0's row holds the draw and every later row leaves them empty. Blank lines
-/// are ignored; Windows line ends, a byte-order mark
-/// and spaces around values are accepted.
+/// value present and finite. With start columns (`channels.start`, then
+/// `channels.start_sensor`), the header may also lack the `y0_` columns (a file recorded
+/// before the first measurement was noisy: it replays with a noise-free `y_0`), or every
+/// start column (a file recorded without a start draw: the truth starts at `start`); the
+/// start columns present hold a value on step 0's row and are empty on every later row.
+/// Blank lines are ignored; Windows line ends, a byte-order mark and spaces around values
+/// are accepted.
 pub fn parse_csv(text: &str, channels: &NoiseChannels) -> Result<Vec<StepNoise>, NoiseError> {
     parse_csv_from(text, channels, None)
 }
@@ -85,9 +87,12 @@ fn parse_csv_from(
     };
     let header_line = line_of(&header);
     let names: Vec<&str> = header.iter().collect();
-    let without_start = columns.len() - channels.start.len();
+    let without_start = columns.len() - channels.start.len() - channels.start_sensor.len();
+    let without_start_sensor = columns.len() - channels.start_sensor.len();
     if !channels.start.is_empty() && names == columns[..without_start] {
         columns.truncate(without_start);
+    } else if !channels.start_sensor.is_empty() && names == columns[..without_start_sensor] {
+        columns.truncate(without_start_sensor);
     }
     if names != columns {
         let mismatch = (0..columns.len()).find(|&c| names.get(c) != Some(&columns[c]));
@@ -175,12 +180,14 @@ fn parse_csv_from(
             }
             values.push(v);
         }
-        let start = values.split_off(values.len().min(without_start - 1));
+        let mut start = values.split_off(values.len().min(without_start - 1));
+        let start_sensor = start.split_off(start.len().min(channels.start.len()));
         let sensor = values.split_off(na);
         rows.push(StepNoise {
             actuator: values,
             sensor,
             start,
+            start_sensor,
         });
     }
     if rows.is_empty() {
@@ -211,11 +218,15 @@ pub fn write_csv<W: Write>(
         fields.clear();
         fields.push(k.to_string());
         fields.extend(n.actuator.iter().chain(&n.sensor).map(f64::to_string));
-        let ns = channels.start.len();
-        if k == 0 && n.start.len() == ns {
-            fields.extend(n.start.iter().map(f64::to_string));
-        } else {
-            fields.extend(std::iter::repeat_n(String::new(), ns));
+        for (values, names) in [
+            (&n.start, &channels.start),
+            (&n.start_sensor, &channels.start_sensor),
+        ] {
+            if k == 0 && values.len() == names.len() {
+                fields.extend(values.iter().map(f64::to_string));
+            } else {
+                fields.extend(std::iter::repeat_n(String::new(), names.len()));
+            }
         }
         w.write_record(&fields).map_err(into_io)?;
     }

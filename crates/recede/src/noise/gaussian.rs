@@ -17,6 +17,14 @@ const MAX_GAUSSIAN_STEPS: u128 = 1 << (68 - STEP_WORD_SHIFT);
 /// no other draw.
 pub const START_STREAM_BASE: u64 = 2 << 32;
 
+/// The streams of the first measurement's sensor noise (with a drawn start) are numbered
+/// from here (`START_SENSOR_STREAM_BASE + channel`), and its outliers' from
+/// [`START_OUTLIER_STREAM_BASE`]: again apart from every other stream.
+pub const START_SENSOR_STREAM_BASE: u64 = 3 << 32;
+
+/// See [`START_SENSOR_STREAM_BASE`].
+pub const START_OUTLIER_STREAM_BASE: u64 = 4 << 32;
+
 /// Zero-mean Gaussian actuator and sensor noise from seeded ChaCha8 streams.
 ///
 /// Channel `i` (the actuator channels first, then the sensor channels; the seed's are
@@ -33,6 +41,10 @@ pub struct GaussianNoise {
     normals: Vec<Normal<f64>>,
     outliers: Option<Outliers>,
     start: Vec<(ChaCha8Rng, Normal<f64>)>,
+    /// The first measurement's sensor noise, one stream per channel, when the start is drawn.
+    start_sensor: Vec<(ChaCha8Rng, Normal<f64>)>,
+    /// Its outliers, when the start is drawn and the noise has outliers.
+    start_outliers: Option<Outliers>,
 }
 
 impl GaussianNoise {
@@ -69,6 +81,8 @@ impl GaussianNoise {
             normals,
             outliers: None,
             start: Vec::new(),
+            start_sensor: Vec::new(),
+            start_outliers: None,
         })
     }
 
@@ -86,13 +100,34 @@ impl GaussianNoise {
             });
         }
         self.outliers = Some(Outliers::new(probability, std, self.seed)?);
+        self.start_outliers = self.draw_start_outliers()?;
         Ok(self)
+    }
+
+    /// The outliers of the first measurement: its own streams, with the ordinary outliers'
+    /// probability and std, when the start is drawn.
+    fn draw_start_outliers(&self) -> Result<Option<Outliers>, NoiseError> {
+        match &self.outliers {
+            Some(o) if !self.start.is_empty() => Outliers::on_streams(
+                o.probability(),
+                o.std(),
+                self.seed,
+                START_OUTLIER_STREAM_BASE,
+            )
+            .map(Some),
+            _ => Ok(None),
+        }
     }
 
     /// The same noise with a draw of the truth's first state: step 0's
     /// [`StepNoise::start`] holds one zero-mean Gaussian of std `std[i]` (finite, `>= 0`)
     /// per state `i`, from `ChaCha8Rng::seed_from_u64(seed)` with stream
-    /// [`START_STREAM_BASE`]` + i` at word position 0. The other draws are unchanged.
+    /// [`START_STREAM_BASE`]` + i` at word position 0. Step 0's
+    /// [`StepNoise::start_sensor`] then holds the noise of the first measurement: per sensor
+    /// channel `j` a Gaussian of that channel's std from stream
+    /// [`START_SENSOR_STREAM_BASE`]` + j`, plus outliers as on every step (if the noise has
+    /// them) from streams [`START_OUTLIER_STREAM_BASE`]` + j`, all at word position 0. The
+    /// other draws are unchanged.
     pub fn with_start(mut self, std: &[f64]) -> Result<Self, NoiseError> {
         let mut start = Vec::with_capacity(std.len());
         for (i, &s) in std.iter().enumerate() {
@@ -108,7 +143,22 @@ impl GaussianNoise {
             rng.set_stream(START_STREAM_BASE + i as u64);
             start.push((rng, normal));
         }
+        // No state drawn, no start: the first measurement stays noise-free too.
+        let sensors = if start.is_empty() { 0 } else { usize::MAX };
         self.start = start;
+        self.start_sensor = self
+            .normals
+            .iter()
+            .skip(self.actuator_std.len())
+            .take(sensors)
+            .enumerate()
+            .map(|(j, normal)| {
+                let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+                rng.set_stream(START_SENSOR_STREAM_BASE + j as u64);
+                (rng, *normal)
+            })
+            .collect();
+        self.start_outliers = self.draw_start_outliers()?;
         Ok(self)
     }
 
@@ -153,21 +203,28 @@ impl GaussianNoise {
         if let Some(outliers) = &mut self.outliers {
             outliers.add_to(step, &mut sensor);
         }
-        let start = if step == 0 {
-            self.start
+        let first_draw = |streams: &mut Vec<(ChaCha8Rng, Normal<f64>)>| -> Vec<f64> {
+            if step != 0 {
+                return Vec::new();
+            }
+            streams
                 .iter_mut()
                 .map(|(rng, normal)| {
                     rng.set_word_pos(0);
                     normal.sample(rng)
                 })
                 .collect()
-        } else {
-            Vec::new()
         };
+        let start = first_draw(&mut self.start);
+        let mut start_sensor = first_draw(&mut self.start_sensor);
+        if let (Some(outliers), false) = (&mut self.start_outliers, start_sensor.is_empty()) {
+            outliers.add_to(0, &mut start_sensor);
+        }
         Ok(StepNoise {
             actuator,
             sensor,
             start,
+            start_sensor,
         })
     }
 }

@@ -13,7 +13,9 @@
 //!   outliers ([`Outliers`]: a probability and a std per channel) drawn from streams of
 //!   their own, so that every other draw stays as it is, and the truth's first state may be
 //!   drawn around the scenario's start ([`GaussianNoise::with_start`]), again from streams
-//!   of its own, recorded in [`StepNoise::start`] of step 0; or
+//!   of its own, recorded in [`StepNoise::start`] of step 0, together with the sensor noise
+//!   of the first measurement `y_0` ([`StepNoise::start_sensor`]), which a run with a
+//!   drawn start hands the estimator noisy like every later one; or
 //! - [`NoiseSource::Replay`]: a recorded sequence, typically read from a CSV file with the
 //!   header `step,<channels>` ([`NoiseChannels::header`]) by [`read_csv`] and written by
 //!   [`write_csv`] / [`write_csv_file`] so that it reads back bit-exactly.
@@ -45,7 +47,9 @@ mod start_tests;
 mod tests;
 
 pub use codec::{parse_csv, read_csv, to_csv_string, write_csv, write_csv_file};
-pub use gaussian::{GaussianNoise, START_STREAM_BASE};
+pub use gaussian::{
+    GaussianNoise, START_OUTLIER_STREAM_BASE, START_SENSOR_STREAM_BASE, START_STREAM_BASE,
+};
 pub use outliers::{Outliers, OUTLIER_STREAM_BASE};
 
 use std::path::{Path, PathBuf};
@@ -62,6 +66,12 @@ pub struct StepNoise {
     /// empty otherwise (the truth starts at `start`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub start: Vec<f64>,
+    /// The sensor noise of the first measurement `y_0`, the one the estimator starts from,
+    /// one value per measurement output (outliers included): filled on step 0 only, and only
+    /// when the start is drawn; empty otherwise (`y_0` is noise-free). [`StepNoise::sensor`]
+    /// of step `k` is the noise of `y_{k+1}`, the measurement after step `k`'s control.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start_sensor: Vec<f64>,
 }
 
 impl StepNoise {
@@ -71,6 +81,7 @@ impl StepNoise {
             actuator: vec![0.0; actuators],
             sensor: vec![0.0; sensors],
             start: Vec::new(),
+            start_sensor: Vec::new(),
         }
     }
 }
@@ -83,8 +94,12 @@ pub struct NoiseChannels {
     /// One name per measurement output (the sensors' noise names).
     pub sensor: Vec<String>,
     /// `start_<state>` for every state when the run draws its start (`noise.start_std`),
-    /// empty otherwise. These columns come last and hold a value on step 0's row only.
+    /// empty otherwise. These columns come after the sensor channels and hold a value on
+    /// step 0's row only.
     pub start: Vec<String>,
+    /// `y0_<sensor channel>` for every sensor channel when the run draws its start: the
+    /// noise of the first measurement, the last columns, step 0's row only; empty otherwise.
+    pub start_sensor: Vec<String>,
 }
 
 impl NoiseChannels {
@@ -94,6 +109,7 @@ impl NoiseChannels {
             actuator: vec!["dv".into(), "domega".into()],
             sensor: vec!["dr".into(), "dalpha".into()],
             start: Vec::new(),
+            start_sensor: Vec::new(),
         }
     }
 
@@ -103,22 +119,27 @@ impl NoiseChannels {
             actuator: controls.iter().map(|c| format!("d{c}")).collect(),
             sensor,
             start: Vec::new(),
+            start_sensor: Vec::new(),
         }
     }
 
-    /// The same channels with the start columns `start_<state>` of a run that draws its
-    /// truth's first state.
+    /// The same channels with the start columns of a run that draws its truth's first
+    /// state: `start_<state>` for the draw, then `y0_<sensor channel>` for the noise of the
+    /// first measurement.
     pub fn with_start(mut self, states: &[String]) -> Self {
         self.start = states.iter().map(|s| format!("start_{s}")).collect();
+        self.start_sensor = self.sensor.iter().map(|s| format!("y0_{s}")).collect();
         self
     }
 
-    /// Every CSV column: `step`, then the actuator and the sensor channels.
+    /// Every CSV column: `step`, then the actuator and the sensor channels, then the start
+    /// columns (if any).
     pub fn columns(&self) -> Vec<&str> {
         std::iter::once("step")
             .chain(self.actuator.iter().map(String::as_str))
             .chain(self.sensor.iter().map(String::as_str))
             .chain(self.start.iter().map(String::as_str))
+            .chain(self.start_sensor.iter().map(String::as_str))
             .collect()
     }
 
@@ -198,6 +219,17 @@ pub enum NoiseError {
         /// The states of the run.
         expected: usize,
         /// The values of the draw.
+        got: usize,
+    },
+    /// The recorded noise of the first measurement has another length than the sensor's
+    /// outputs.
+    #[error(
+        "the noise of the first measurement has {got} values, the sensor has {expected} outputs"
+    )]
+    StartSensor {
+        /// The outputs of the sensor.
+        expected: usize,
+        /// The values recorded.
         got: usize,
     },
     /// A step beyond the range of the Gaussian streams (2^36 steps) was asked for.

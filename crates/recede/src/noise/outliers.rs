@@ -35,6 +35,17 @@ impl Outliers {
     /// Outliers with `probability[i]` in `[0, 1]` and std `std[i]` (finite, `>= 0`) on
     /// sensor channel `i`, seeded by `seed`; the two slices have one entry per channel.
     pub fn new(probability: &[f64], std: &[f64], seed: u64) -> Result<Self, NoiseError> {
+        Self::on_streams(probability, std, seed, OUTLIER_STREAM_BASE)
+    }
+
+    /// The same outliers drawn from streams `base + i` instead of
+    /// [`OUTLIER_STREAM_BASE`]` + i` (the first measurement's, with a drawn start).
+    pub(crate) fn on_streams(
+        probability: &[f64],
+        std: &[f64],
+        seed: u64,
+        base: u64,
+    ) -> Result<Self, NoiseError> {
         if probability.len() != std.len() {
             return Err(NoiseError::Outliers {
                 name: "outlier_std".into(),
@@ -68,7 +79,7 @@ impl Outliers {
         let streams = (0..probability.len())
             .map(|i| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                rng.set_stream(OUTLIER_STREAM_BASE + i as u64);
+                rng.set_stream(base + i as u64);
                 rng
             })
             .collect();

@@ -11,6 +11,7 @@ fn sn(v: [f64; 4]) -> StepNoise {
         actuator: vec![v[0], v[1]],
         sensor: vec![v[2], v[3]],
         start: Vec::new(),
+        start_sensor: Vec::new(),
     }
 }
 

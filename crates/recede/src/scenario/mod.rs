@@ -273,7 +273,9 @@ pub struct NoiseConfig {
     /// `start + N(0, diag(start_std^2))`, angles wrapped, drawn from streams of its own
     /// (see [`crate::noise::GaussianNoise::with_start`]) and recorded in the noise file,
     /// while the estimator still starts from `start` with its prior: the standard
-    /// `x0 ~ N(x̂0, P0)` experiment when `start_std = estimator.prior_std`.
+    /// `x0 ~ N(x̂0, P0)` experiment when `start_std = estimator.prior_std`. The first
+    /// measurement `y_0` is then noisy like every later one (with the growing start-up; the
+    /// seed's start-up hands over noise-free measurements while the truth is known).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub start_std: Vec<f64>,
 }

@@ -26,7 +26,12 @@ pub struct LoopConfig<const NX: usize> {
     pub start: [f64; NX],
     /// Whether the truth's first state is `start` plus the noise's start draw
     /// ([`StepNoise::start`](crate::noise::StepNoise::start) of step 0; the noise file then
-    /// has `start_<state>` columns). A noise without a draw starts the truth at `start`.
+    /// has `start_<state>` and `y0_<sensor channel>` columns). A noise without a draw
+    /// starts the truth at `start`. With a drawn start, the first measurement `y_0`, the
+    /// one the estimator starts from, carries the noise of
+    /// [`StepNoise::start_sensor`](crate::noise::StepNoise::start_sensor) (unless
+    /// `known_steps > 0`, whose start-up measurements are all noise-free); without, or when
+    /// the noise has no such draw (a file recorded before it existed), `y_0` is noise-free.
     pub draws_start: bool,
     /// The goal: the run stops once the estimate is within `goal_tolerance` of it.
     pub goal: [f64; NX],
@@ -35,8 +40,8 @@ pub struct LoopConfig<const NX: usize> {
     /// The most steps the run takes.
     pub max_steps: usize,
     /// Steps `k` with `k + 1 < known_steps` give the estimator the ground truth and
-    /// noise-free measurements (the seed's start-up, `known_steps` = the MHE window); 0
-    /// for none.
+    /// noise-free measurements (the seed's start-up, `known_steps` = the MHE window; `y_0`
+    /// is noise-free too); 0 for none.
     pub known_steps: usize,
 }
 
@@ -130,6 +135,20 @@ where
         let mut y_clean = vec![0.0; ny];
         self.sensor.simulate_into(&truth, &mut y_clean);
         let mut y_used = y_clean.clone();
+        // With a drawn start the experiment is x0 ~ N(start, P0) and every measurement
+        // noisy, y_0 included: what the estimators' priors and the Cramér-Rao bound assume.
+        let first_noise = first.as_ref().map(|n| &n.start_sensor);
+        if let Some(noise) = first_noise.filter(|n| !n.is_empty() && cfg.known_steps == 0) {
+            if noise.len() != ny {
+                return Err(SimError::Noise(NoiseError::StartSensor {
+                    expected: ny,
+                    got: noise.len(),
+                }));
+            }
+            for (y, e) in y_used.iter_mut().zip(noise) {
+                *y += e;
+            }
+        }
         self.estimator.start(estimate, &y_used);
         let mut estimator_record: Option<SolveRecord> = None;
         let mut steps = Vec::with_capacity(limit.min(100_000));
