@@ -9,6 +9,7 @@
 
 use nalgebra::{Matrix2, RowVector2, Vector2};
 use recede::montecarlo::{self, bound_trace, Options};
+use recede::noise::NoiseSource;
 use recede::scenario::{ArrivalKind, EstimatorKind, Scenario, Startup, Weighting};
 use recede::sim::LoopSettings;
 
@@ -298,6 +299,12 @@ struct LinearRuns {
 }
 
 fn linear_runs(s: &Scenario, seeds: std::ops::Range<u64>) -> LinearRuns {
+    linear_runs_with(s, seeds, false)
+}
+
+/// [`linear_runs`]; with `clean_y0`, each seed's noise without the first measurement's
+/// (the experiment as the loop ran it before `y_0` was noisy).
+fn linear_runs_with(s: &Scenario, seeds: std::ops::Range<u64>, clean_y0: bool) -> LinearRuns {
     let mut out = LinearRuns {
         errors: Vec::new(),
         rmse: Vec::new(),
@@ -305,6 +312,11 @@ fn linear_runs(s: &Scenario, seeds: std::ops::Range<u64>) -> LinearRuns {
     };
     for seed in seeds {
         let mut noise = s.noise_source(seed).unwrap();
+        if clean_y0 {
+            let mut rows: Vec<_> = (0..=STEPS).map(|k| noise.sample(k).unwrap()).collect();
+            rows[0].start_sensor.clear();
+            noise = NoiseSource::Replay(rows);
+        }
         let r = recede::scenario::run(s, &mut noise, &LoopSettings::default()).unwrap();
         assert_eq!(r.steps.len(), STEPS, "seed {seed}: the run lasts the duration");
         assert!(r.steps[1..].iter().all(|st| st.estimator.is_some()));
@@ -325,9 +337,9 @@ fn linear_runs(s: &Scenario, seeds: std::ops::Range<u64>) -> LinearRuns {
 /// The linear scenario's runs last `duration / dt` steps: the goal tolerance is never met.
 const STEPS: usize = 30;
 
-/// The seeds of the linear Monte Carlo: each run is 30 steps of a 2-state problem, so 400
-/// take a fraction of a second, and resolve a 10 % shortfall in the early times' error.
-const LINEAR_SEEDS: u64 = 400;
+/// The seeds of the linear Monte Carlo: each run is 30 steps of a 2-state problem, so a
+/// thousand take about a second, and resolve a 20 % shortfall in one time's error.
+const LINEAR_SEEDS: u64 = 1000;
 
 /// The bound's variance at times `1..=K` of the linear scenario with the drawn start, the
 /// filter's error covariances between those times for state `i` (`C[k][j] =
@@ -366,24 +378,36 @@ fn mean_and_se(v: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
 /// squared error estimator, and on a linear-Gaussian problem the bound is its covariance:
 /// at every time `E[e_k^2] = P_k`. A Gaussian `e` has `Var(e^2 / P) = 2`, so over `n`
 /// seeds the mean of `e_k^2 / P_k` is 1 within `z sqrt(2 / n)`; `z = 4.5` over the 60
-/// (time, state) pairs leaves a false alarm of about `60 * 7e-6`. A noise-free `y_0`
-/// (which the loop gave before) puts the mean at time 1 at 0.66 in p (8 standard errors).
+/// (time, state) pairs leaves a false alarm of about `60 * 7e-6`. The experiment the loop
+/// ran before, with a noise-free `y_0`, fails it: the filter, weighting `y_0` as noisy, is
+/// then better than its covariance says, 0.66 of it in p at time 1 (by the same recursion
+/// with `y_0`'s noise left out), 11 standard errors below 1.
 #[test]
 fn on_a_linear_gaussian_scenario_the_kalman_filter_attains_the_bound_at_every_time() {
     let s = linear_drawn(EstimatorKind::Ekf);
-    let runs = linear_runs(&s, 0..LINEAR_SEEDS);
     let tolerance = 4.5 * (2.0 / LINEAR_SEEDS as f64).sqrt();
+    let ratio = |runs: &LinearRuns, i: usize, k: usize, p: f64| {
+        runs.errors.iter().map(|e| e[k][i]).sum::<f64>() / LINEAR_SEEDS as f64 / p
+    };
+    let runs = linear_runs(&s, 0..LINEAR_SEEDS);
     for i in 0..2 {
         let (variance, _) = linear_error_covariance(i);
-        for (k, p) in variance.iter().enumerate() {
-            let ratio = runs.errors.iter().map(|e| e[k][i]).sum::<f64>() / LINEAR_SEEDS as f64 / p;
+        for (k, &p) in variance.iter().enumerate() {
+            let r = ratio(&runs, i, k, p);
             assert!(
-                (ratio - 1.0).abs() <= tolerance,
-                "state {i}, time {}: mean e^2 / P = {ratio} (tolerance {tolerance})",
+                (r - 1.0).abs() <= tolerance,
+                "state {i}, time {}: mean e^2 / P = {r} (tolerance {tolerance})",
                 k + 1
             );
         }
     }
+    let clean = linear_runs_with(&s, 0..LINEAR_SEEDS, true);
+    let (variance, _) = linear_error_covariance(0);
+    let r = ratio(&clean, 0, 0, variance[0]);
+    assert!(
+        r < 1.0 - tolerance,
+        "with a noise-free y_0 the filter's error at time 1 is {r} of P"
+    );
 }
 
 /// The same in the Monte Carlo's terms: per run `(RMSE / bound)^2 = mean_k e_k^2 /

@@ -159,7 +159,10 @@ fn with_a_drawn_start_the_first_measurement_is_noisy_and_recorded_so() {
 
 #[test]
 fn a_noise_file_without_the_first_measurement_columns_replays_a_noise_free_first_measurement() {
-    let s = seed_task(&STD);
+    let mut s = seed_task(&STD);
+    // Away from the beacon: at it the EKF refuses the first update (no bearing there), and
+    // y_0 would change nothing.
+    s.start = vec![1.0, 0.5, 0.0];
     let a = run(&s, &mut s.noise_source(8).unwrap());
     // The file as written before y_0 was noisy: the same draws, without the y0_ columns.
     let mut rows = a.noise.clone();
