@@ -251,19 +251,13 @@ fn ekf_ratio_within(mut s: Scenario, startup: Startup, upper: f64) {
     let ratios = r.summary.rmse_over_bound.as_ref().expect("ratios");
     for (name, stats) in r.summary.states.iter().zip(ratios) {
         assert_eq!(stats.count, 8, "{name}");
-        // The bound holds on the expected squared error: a finite sample's mean ratio may
-        // fall a little below 1, not far.
-        assert!(
-            stats.mean >= 0.85,
-            "{name}: mean RMSE / bound {}",
-            stats.mean
-        );
         assert!(
             stats.mean < upper,
             "{name}: mean RMSE / bound {}",
             stats.mean
         );
     }
+    squared_ratio_not_below_one(&r, "ekf");
     for run in &r.runs {
         let b = run
             .outcome
@@ -318,7 +312,11 @@ fn linear_runs_with(s: &Scenario, seeds: std::ops::Range<u64>, clean_y0: bool) -
             noise = NoiseSource::Replay(rows);
         }
         let r = recede::scenario::run(s, &mut noise, &LoopSettings::default()).unwrap();
-        assert_eq!(r.steps.len(), STEPS, "seed {seed}: the run lasts the duration");
+        assert_eq!(
+            r.steps.len(),
+            STEPS,
+            "seed {seed}: the run lasts the duration"
+        );
         assert!(r.steps[1..].iter().all(|st| st.estimator.is_some()));
         let sq = |est: &[f64], truth: &[f64]| [0, 1].map(|i| (est[i] - truth[i]).powi(2));
         let mut e: Vec<[f64; 2]> = r.steps[1..]
@@ -454,9 +452,9 @@ fn on_a_linear_gaussian_scenario_the_kalman_filter_and_the_mhe_have_rmse_at_the_
 
 /// No estimator beats the bound by more than the Monte Carlo error: a mismatched prior
 /// (the EKF told a prior 3x wider or narrower than the start's spread) and the MHE with
-/// the fixed arrival weight are suboptimal, so their mean RMSE / bound is at least
-/// `1 - 3 SE` (the sample standard error over the seeds; the Jensen shortfall is well
-/// inside that).
+/// the fixed arrival weight are suboptimal, so their mean `(RMSE / bound)^2` is at least
+/// `1 - 3 SE` (the sample standard error over the seeds). Not the mean of RMSE / bound: for
+/// the Kalman filter itself that is about `1 - Var((RMSE / bound)^2) / 8`, 0.97 in p.
 #[test]
 fn on_a_linear_gaussian_scenario_no_estimator_is_below_the_bound() {
     let mut cases = Vec::new();
@@ -471,11 +469,67 @@ fn on_a_linear_gaussian_scenario_no_estimator_is_below_the_bound() {
     for (name, s) in cases {
         let runs = linear_runs(&s, 0..LINEAR_SEEDS / 2);
         for i in 0..2 {
-            let (mean, se) = mean_and_se(runs.rmse.iter().zip(&runs.bound).map(|(r, b)| r[i] / b[i]));
+            let squared = runs
+                .rmse
+                .iter()
+                .zip(&runs.bound)
+                .map(|(r, b)| (r[i] / b[i]).powi(2));
+            let (mean, se) = mean_and_se(squared);
             assert!(
                 mean >= 1.0 - 3.0 * se,
-                "{name}, state {i}: mean RMSE / bound {mean}, SE {se}"
+                "{name}, state {i}: mean (RMSE / bound)^2 {mean}, SE {se}"
             );
         }
+    }
+}
+
+/// The bound is on the expected squared error, so per run `E[(RMSE / bound)^2] >= 1` (the
+/// mean of `RMSE / bound` itself is lower by Jensen's inequality, the more so the fewer
+/// independent errors a run holds: on the seed task an estimator at the bound has a mean
+/// ratio of about 0.9). Over the runs the mean squared ratio is at least `1 - 3 SE` (the
+/// sample standard error).
+fn squared_ratio_not_below_one(r: &montecarlo::MonteCarloResult, name: &str) {
+    let states = r.summary.states.len();
+    for i in 0..states {
+        let squared = r.runs.iter().map(|run| {
+            let b = run.outcome.bound_rmse.as_ref().expect("a bound")[i];
+            (run.outcome.summary.rmse[i] / b).powi(2)
+        });
+        let (mean, se) = mean_and_se(squared);
+        assert!(
+            mean >= 1.0 - 3.0 * se,
+            "{name}, {}: mean (RMSE / bound)^2 {mean}, SE {se}",
+            r.summary.states[i]
+        );
+    }
+}
+
+fn variant(file: &str) -> Scenario {
+    let path = format!("{}/../../docs/scenarios/{file}", env!("CARGO_MANIFEST_DIR"));
+    let s = Scenario::from_file(&path).expect("the docs' scenario");
+    assert!(!s.noise.start_std.is_empty(), "{file} draws its start");
+    s
+}
+
+/// The nonlinear tasks of the README's "MHE or EKF?": the MHE with the propagated arrival
+/// cost is close to the bound there (mean squared ratio 0.92-1.07 over 200 seeds), so these
+/// check that it is not below it, on 40 seeds each.
+#[test]
+fn the_mhe_on_the_nonlinear_variants_is_not_below_the_bound() {
+    let bound: &montecarlo::BoundFn = &montecarlo::cramer_rao_bound;
+    let options = Options {
+        jobs: 1,
+        bound: Some(bound),
+    };
+    for file in [
+        "landmarks-kalman.toml",
+        "seed-kalman.toml",
+        "workshop-kalman.toml",
+    ] {
+        let s = variant(file);
+        assert_eq!(s.estimator.kind, EstimatorKind::Mhe);
+        let r = montecarlo::run_with(&s, 0..40, &options, |_| {}).unwrap();
+        assert_eq!(r.summary.finished, 40, "{file}");
+        squared_ratio_not_below_one(&r, file);
     }
 }

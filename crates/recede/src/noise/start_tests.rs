@@ -213,7 +213,10 @@ fn the_first_measurement_noise_has_the_sensor_spread_and_its_own_streams() {
         let cov: f64 = v.iter().zip(&w).map(|(a, b)| (a - mean) * (b - mw)).sum();
         let var = |x: &[f64], m: f64| x.iter().map(|a| (a - m).powi(2)).sum::<f64>();
         let r = cov / (var(&v, mean) * var(&w, mw)).sqrt();
-        assert!(r.abs() < 0.06, "channel {j}: correlation {r} with y_1's noise");
+        assert!(
+            r.abs() < 0.06,
+            "channel {j}: correlation {r} with y_1's noise"
+        );
     }
     // A function of the seed, whatever was sampled before.
     let mut late = drawn(3);
