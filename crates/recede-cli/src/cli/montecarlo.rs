@@ -110,11 +110,12 @@ runs.csv with its error text; the table lists the reasons with how many runs eac
 and every statistic covers only the runs that finished.
 
 The estimation limit: each run also gets the posterior Cramer-Rao bound along its true
-trajectory (the scenario's Gaussian noise, from the estimator's own prior; with the seed
-start-up from the truth known at the last known step), and the table, runs.csv
-(bound_rmse_<state>), summary.json (rmse_over_bound) and the figure show each estimator's
-RMSE / bound per state: 1 is the best any estimator can do on average. --no-bound leaves it
-out.
+trajectory (the scenario's Gaussian noise, from the spread noise.start_std of a drawn start
+or else from the known start; with the seed start-up from the truth known at the last known
+step), and the table, runs.csv (bound_rmse_<state>), summary.json (rmse_over_bound) and the
+figure show each estimator's RMSE / bound per state. The bound is on the mean squared error:
+an estimator at it has a mean (RMSE / bound)^2 of 1, and a mean RMSE / bound a little below.
+--no-bound leaves it out.
 
 Sweeps larger than one machine: run shards with --first-seed S --runs N (e.g. one per
 job of a batch scheduler), then `recede montecarlo merge DIR... --out DIR`. The merge
