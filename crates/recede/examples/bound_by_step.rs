@@ -30,7 +30,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(other) => return Err(format!("estimator: mhe or ekf, got {other:?}").into()),
     }
     let seeds: u64 = match args.get(2) {
-        Some(v) => v.parse().map_err(|_| format!("SEEDS: a count, got {v:?}"))?,
+        Some(v) => v
+            .parse()
+            .map_err(|_| format!("SEEDS: a count, got {v:?}"))?,
         None => 200,
     };
     let angles = s.model_info().angle_states;

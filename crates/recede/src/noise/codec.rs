@@ -11,7 +11,9 @@ use std::path::Path;
 /// `channels.start_sensor`), the header may also lack the `y0_` columns (a file recorded
 /// before the first measurement was noisy: it replays with a noise-free `y_0`), or every
 /// start column (a file recorded without a start draw: the truth starts at `start`); the
-/// start columns present hold a value on step 0's row and are empty on every later row.
+/// start columns present hold a value on step 0's row and are empty on every later row. On
+/// step 0's row either group (the `start_` draw, the `y0_` noise) may also be left empty as
+/// a whole: not recorded, as [`write_csv`] writes a run that had none.
 /// Blank lines are ignored; Windows line ends, a byte-order mark and spaces around values
 /// are accepted.
 pub fn parse_csv(text: &str, channels: &NoiseChannels) -> Result<Vec<StepNoise>, NoiseError> {
@@ -128,8 +130,24 @@ fn parse_csv_from(
             ));
         }
         let expected = rows.len();
+        // Step 0's start groups (the draw, the first measurement's noise): each one either
+        // complete or empty (a run that had none, e.g. the replay of a file without it).
+        let groups = [
+            without_start..columns.len().min(without_start_sensor),
+            without_start_sensor.min(columns.len())..columns.len(),
+        ];
+        let recorded = groups
+            .clone()
+            .map(|g| expected == 0 && !g.is_empty() && g.clone().any(|c| !record[c].is_empty()));
         for (c, field) in record.iter().enumerate() {
             let start_column = c >= without_start;
+            let unrecorded = groups
+                .iter()
+                .zip(recorded)
+                .any(|(g, r)| g.contains(&c) && !r);
+            if start_column && expected == 0 && unrecorded {
+                continue;
+            }
             if start_column && expected > 0 {
                 if !field.is_empty() {
                     return Err(error(
@@ -162,12 +180,25 @@ fn parse_csv_from(
             ));
         }
         let mut values = Vec::with_capacity(columns.len() - 1);
+        let mut start = Vec::new();
+        let mut start_sensor = Vec::new();
         let last = if expected == 0 {
             columns.len()
         } else {
             without_start
         };
         for (c, field) in record.iter().enumerate().take(last).skip(1) {
+            let target = if c < without_start {
+                &mut values
+            } else if groups[0].contains(&c) {
+                &mut start
+            } else {
+                &mut start_sensor
+            };
+            if c >= without_start && field.is_empty() {
+                // An unrecorded group (checked above).
+                continue;
+            }
             let v: f64 = field
                 .parse()
                 .map_err(|_| error(line, Some(c), format!("not a number: {field:?}")))?;
@@ -178,10 +209,8 @@ fn parse_csv_from(
                     format!("must be finite, got {field:?}"),
                 ));
             }
-            values.push(v);
+            target.push(v);
         }
-        let mut start = values.split_off(values.len().min(without_start - 1));
-        let start_sensor = start.split_off(start.len().min(channels.start.len()));
         let sensor = values.split_off(na);
         rows.push(StepNoise {
             actuator: values,

@@ -177,6 +177,13 @@ fn a_file_with_the_start_draw_but_no_first_measurement_noise_reads_as_a_noise_fr
     let again = to_csv_string(&channels(), &back);
     assert!(again.lines().nth(1).unwrap().ends_with(",0.7,,"), "{again}");
     assert_eq!(parse_csv(&again, &channels()).unwrap(), back);
+    // A run without any start draw (the replay of a file without start columns) writes both
+    // groups empty on step 0, and reads back so.
+    let mut plain = GaussianNoise::new(&ACT, &SEN, 9).unwrap();
+    let rows: Vec<StepNoise> = (0..3).map(|k| plain.sample(k).unwrap()).collect();
+    let text = to_csv_string(&channels(), &rows);
+    assert!(text.lines().nth(1).unwrap().ends_with(",,,,,"), "{text}");
+    assert_eq!(parse_csv(&text, &channels()).unwrap(), rows);
     // The first measurement's noise belongs on step 0's row only.
     let header = "step,dv,domega,dr,dalpha,start_px,start_py,start_theta,y0_dr,y0_dalpha\n";
     let late = format!("{header}0,0,0,0,0,0.1,0.2,0.3,0.4,0.5\n1,0,0,0,0,,,,0.4,\n");
