@@ -62,16 +62,14 @@ fn a_drawn_start_run_replays_exactly_from_its_noise_file() {
     let value = |name: &str| -> f64 { row[column(name)].parse().unwrap() };
     assert_eq!(value("truth_px"), draw[0]);
     assert_eq!(value("est_px"), 0.0);
-    let outputs: Vec<&str> = header
-        .iter()
-        .filter_map(|h| h.strip_suffix("_clean"))
-        .collect();
-    assert_eq!(outputs.len(), 2, "{header:?}");
-    for (j, name) in outputs.iter().enumerate() {
-        let clean = value(&format!("{name}_clean"));
-        let used = value(&format!("{name}_meas"));
-        assert_eq!(used, clean + draw[3 + j], "{name}");
-        assert_ne!(used, clean, "{name}");
+    // The seed's start-up hands the estimator noise-free measurements while the truth is
+    // known, y_0 among them: the draw is recorded, not applied.
+    for name in ["range", "bearing"] {
+        assert_eq!(
+            value(&format!("{name}_meas")),
+            value(&format!("{name}_clean")),
+            "{name}"
+        );
     }
 
     let file = original.join("noise.csv");
@@ -120,5 +118,70 @@ fn bad_start_stds_are_refused_by_every_command() {
         let file = cwd.join("bad.toml");
         fs::write(&file, seed_with(line)).unwrap();
         refused_by_every_command(&cwd, &file, expected);
+    }
+}
+
+#[test]
+fn with_the_growing_start_up_the_first_measurement_carries_its_recorded_noise() {
+    let cwd = fresh_dir("start_y0");
+    let text = seed_with("start_std = [0.1, 0.1, 0.1]");
+    assert!(text.contains("startup = \"seed\""));
+    let text = text.replacen("startup = \"seed\"", "startup = \"growing\"", 1);
+    fs::write(cwd.join("growing.toml"), text).unwrap();
+    let args = [
+        "run",
+        "--scenario",
+        "growing.toml",
+        "--no-plots",
+        "--no-timing",
+        "--seed",
+        "3",
+        "--out",
+        "live",
+    ];
+    success(&recede(&cwd, &args));
+    let noise = fs::read_to_string(cwd.join("live/noise.csv")).unwrap();
+    let draw: Vec<f64> = noise
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .skip(5)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(draw.len(), 5);
+    let steps = fs::read_to_string(cwd.join("live/steps.csv")).unwrap();
+    let header: Vec<&str> = steps.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = steps.lines().nth(1).unwrap().split(',').collect();
+    let value = |name: &str| -> f64 {
+        let c = header.iter().position(|h| *h == name).unwrap();
+        row[c].parse().unwrap()
+    };
+    for (j, name) in ["range", "bearing"].iter().enumerate() {
+        let clean = value(&format!("{name}_clean"));
+        let used = value(&format!("{name}_meas"));
+        assert_eq!(used, clean + draw[3 + j], "{name}");
+        assert_ne!(used, clean, "{name}");
+    }
+    // And it replays exactly from the file.
+    let file = cwd.join("live/noise.csv");
+    let replay = [
+        "run",
+        "--scenario",
+        "growing.toml",
+        "--no-plots",
+        "--no-timing",
+        "--noise",
+        file.to_str().unwrap(),
+        "--out",
+        "replay",
+    ];
+    success(&recede(&cwd, &replay));
+    for f in ["steps.csv", "noise.csv"] {
+        assert_eq!(
+            fs::read(cwd.join("live").join(f)).unwrap(),
+            fs::read(cwd.join("replay").join(f)).unwrap(),
+            "{f}"
+        );
     }
 }

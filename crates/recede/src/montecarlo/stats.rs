@@ -230,7 +230,10 @@ pub struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bound_rmse: Option<Vec<Stats>>,
     /// RMSE divided by the run's bound, per state, over the runs that have a bound (absent
-    /// when none has).
+    /// when none has). The bound is on the expected squared error, so an estimator at it
+    /// has a mean `(RMSE / bound)^2` of 1 and a mean of this ratio somewhat below 1
+    /// (Jensen's inequality; about 0.9 on the seed task, where a run's errors are strongly
+    /// correlated from step to step).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rmse_over_bound: Option<Vec<Stats>>,
     /// Steps per run.
