@@ -454,7 +454,7 @@ fn on_a_linear_gaussian_scenario_the_kalman_filter_and_the_mhe_have_rmse_at_the_
 /// (the EKF told a prior 3x wider or narrower than the start's spread) and the MHE with
 /// the fixed arrival weight are suboptimal, so their mean `(RMSE / bound)^2` is at least
 /// `1 - 3 SE` (the sample standard error over the seeds). Not the mean of RMSE / bound: for
-/// the Kalman filter itself that is about `1 - Var((RMSE / bound)^2) / 8`, 0.97 in p.
+/// the Kalman filter itself that is about `1 - Var((RMSE / bound)^2) / 8`: 0.97 in p, 0.93 in v.
 #[test]
 fn on_a_linear_gaussian_scenario_no_estimator_is_below_the_bound() {
     let mut cases = Vec::new();

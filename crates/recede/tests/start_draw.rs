@@ -135,8 +135,8 @@ fn with_a_drawn_start_the_first_measurement_is_noisy_and_recorded_so() {
         &<[f64; 3]>::try_from(step0.truth.as_slice()).unwrap(),
     );
     assert_eq!(step0.measurement_clean, clean);
-    for j in 0..2 {
-        let want = clean[j] + first.start_sensor[j];
+    for (j, c) in clean.iter().enumerate() {
+        let want = c + first.start_sensor[j];
         assert_eq!(step0.measurement[j].to_bits(), want.to_bits(), "output {j}");
         let y1 = record.steps[1].measurement_clean[j] + first.sensor[j];
         assert_eq!(record.steps[1].measurement[j].to_bits(), y1.to_bits());
