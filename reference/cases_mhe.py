@@ -157,6 +157,19 @@ def unicycle_window(M=10, seed=3):
     return np.array(xs), np.array(ys), np.array(um), act, sens
 
 
+# The dense prior on x_0 that the unicycle windows share, and its offset from the truth.
+PRIOR_COV = np.array([[0.01, 0.004, 0.001], [0.004, 0.02, -0.002], [0.001, -0.002, 0.05]])
+PRIOR_OFFSET = np.array([0.05, -0.04, 0.03])
+
+
+def unicycle_setup(M=10):
+    """The unicycle window of `unicycle_window` with its weights: V and W the inverse
+    variances of the sensor and actuator noise, the prior mean the truth's first state
+    moved by PRIOR_OFFSET, its covariance PRIOR_COV."""
+    xs, ys, um, act, sens = unicycle_window(M)
+    return xs, ys, um, act, 1 / sens ** 2, np.diag(1 / act ** 2), xs[0] + PRIOR_OFFSET
+
+
 def range_bearing_np(x):
     return np.array([math.hypot(x[0], x[1]), math.atan2(x[1], x[0])])
 
@@ -224,11 +237,8 @@ def smoothing_prior(X, Vs, y, um, V, W, Wa, act):
 
 
 def smoothing_case(g):
-    xs, ys, um, act, sens = unicycle_window(M=11)
-    V = 1 / sens ** 2
-    W = np.diag(1 / act ** 2)
-    cov = np.array([[0.01, 0.004, 0.001], [0.004, 0.02, -0.002], [0.001, -0.002, 0.05]])
-    mean = xs[0] + np.array([0.05, -0.04, 0.03])
+    _, ys, um, act, V, W, mean = unicycle_setup(M=11)
+    cov = PRIOR_COV
     Wa = np.linalg.inv(cov)
     inf = math.inf
     common = dict(nx=3, nv=2, step=lambda x, u: g.discrete_map(x, u, DT, "euler"),
@@ -279,11 +289,9 @@ def smoothing_case(g):
 def build(emit, g, out_dir):
     (out_dir / "mhe").mkdir(parents=True, exist_ok=True)
     inf = math.inf
-    xs, ys, um, act, sens = unicycle_window()
-    V = list(1 / sens ** 2)
-    W = np.diag(1 / act ** 2)
-    cov = np.array([[0.01, 0.004, 0.001], [0.004, 0.02, -0.002], [0.001, -0.002, 0.05]])
-    mean = xs[0] + np.array([0.05, -0.04, 0.03])
+    _, ys, um, _, V, W, mean = unicycle_setup()
+    V = list(V)
+    cov = PRIOR_COV
     full = [[True, True]] * len(ys)
     ulo, uhi = [-0.6, -math.pi / 4], [0.6, math.pi / 4]
     emit("mhe/mhe_dense_arrival", lambda: case(
