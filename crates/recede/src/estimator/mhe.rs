@@ -123,20 +123,8 @@ where
         } else {
             Some(self.first_guess())
         };
-        let mut out = self.mhe.solve(guess.as_deref());
-        let (mut iterations, mut time) = (out.info.iterations, out.info.solve_time);
-        if out.fallback && guess.is_none() {
-            // A warm start can stall where a cold one does not: the newest control starts at
-            // the commanded one, which a saturated plan leaves a hair from the bound that the
-            // estimate's control shares, and the barrier can reach its floor before that bound
-            // settles (the `dynamic` preset, step 39). One cold retry from the window's
-            // measurements and estimates before falling back to the prediction.
-            self.mhe.set_estimate(previous);
-            let retry = self.first_guess();
-            out = self.mhe.solve(Some(&retry));
-            iterations += out.info.iterations;
-            time += out.info.solve_time;
-        }
+        let out = self.mhe.solve(guess.as_deref());
+        let (iterations, time) = (out.info.iterations, out.info.solve_time);
         if !out.fallback {
             self.solved_once = true;
         }

@@ -207,9 +207,27 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut accepted = false;
         let mut f_type = false;
         let slack = 10.0 * f64::EPSILON * phi0.abs().max(1.0);
-        for _ in 0..MAX_BACKTRACKS {
+        // The barrier objective's round-off: a sum of many stage terms, each rounded.
+        let noise = ROUNDOFF * f64::EPSILON * phi0.abs().max(1.0);
+        let theta_noise = theta0.max(1e-8 * limits.theta_min);
+        for trial in 0..MAX_BACKTRACKS {
             info.line_search_trials += 1;
             let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
+            if trial == 0
+                && (alpha * slope).abs() <= noise
+                && phi <= phi0 + noise
+                && theta <= theta_noise
+            {
+                // The step's predicted change of the merit is below its round-off, so the
+                // filter would judge noise: backtracking then cuts the primal step while
+                // the multipliers take their full step, and the mismatch leaves a
+                // stationarity error that later steps, judged on noise too, cannot remove
+                // (a warm MHE whose newest control starts a hair inside a weakly active
+                // bound stalled so at the barrier floor). Take the Newton step.
+                accepted = true;
+                f_type = true;
+                break;
+            }
             let in_filter = theta > limits.theta_max
                 || self.filter.iter().any(|&(tj, pj)| {
                     theta >= (1.0 - GAMMA_THETA) * tj && phi >= pj - GAMMA_PHI * tj

@@ -43,6 +43,10 @@ const S_THETA: f64 = 1.1;
 const S_PHI: f64 = 2.3;
 /// Armijo constant of the line search.
 const ARMIJO: f64 = 1e-4;
+/// Relative round-off of the barrier objective, in units of machine epsilon times its
+/// magnitude: below it the line search cannot tell a decrease from noise. At the barrier
+/// floor of the presets' MHE the trial points' merit scatters by up to about 70 of them.
+const ROUNDOFF: f64 = 100.0;
 /// Backtracking steps before the line search gives up.
 const MAX_BACKTRACKS: usize = 40;
 /// Consecutive unproductive iterations before the solver reports that it is stuck.
