@@ -123,8 +123,23 @@ where
         } else {
             Some(self.first_guess())
         };
-        let out = self.mhe.solve(guess.as_deref());
-        let (iterations, time) = (out.info.iterations, out.info.solve_time);
+        let mut out = self.mhe.solve(guess.as_deref());
+        let (mut iterations, mut time) = (out.info.iterations, out.info.solve_time);
+        if out.fallback && guess.is_none() {
+            // A warm start can stall where a cold one does not: the newest control starts at
+            // the commanded one, which a saturated plan leaves a hair from the bound that the
+            // estimate's control shares, and the barrier can reach its floor before that bound
+            // settles. The solver no longer stalls so in the presets (the `dynamic` preset's
+            // step 40, `tests/solver_warm_floor.rs`), but with the bounds widened by 5 std
+            // (`examples/estimator_replay.rs`, `wide5`) 97 solves in 100 seeds still fall back
+            // without this retry. One cold retry from the window's measurements and estimates
+            // before falling back to the prediction.
+            self.mhe.set_estimate(previous);
+            let retry = self.first_guess();
+            out = self.mhe.solve(Some(&retry));
+            iterations += out.info.iterations;
+            time += out.info.solve_time;
+        }
         if !out.fallback {
             self.solved_once = true;
         }
