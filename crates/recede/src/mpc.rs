@@ -191,8 +191,8 @@ impl<P: RecedingProblem<NX, NU>, const NX: usize, const NU: usize> Mpc<P, NX, NU
     /// in its last stage, and the Newton step from a stopped tail wants a speed of about 12
     /// that the bound cuts to a 5 % step. So the last-but-one control repeats the one before
     /// it (with its bound multipliers), the last keeps its terminal role, and the two tail
-    /// states are rolled out by the model. The seed closed loop's warm MPC solves take 4.9
-    /// iterations on average instead of 5.5.
+    /// states are rolled out by the model. The seed closed loop's warm MPC solves take 4.8
+    /// iterations on average instead of 5.4.
     fn reshape_tail(&mut self) {
         let n = self.problem.horizon();
         if n < 3 {
