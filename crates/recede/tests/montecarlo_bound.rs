@@ -292,6 +292,16 @@ struct LinearRuns {
     bound: Vec<[f64; 2]>,
 }
 
+impl LinearRuns {
+    /// Each run's `(RMSE / bound)^2` of state `i`.
+    fn squared_ratios(&self, i: usize) -> impl Iterator<Item = f64> + Clone + '_ {
+        self.rmse
+            .iter()
+            .zip(&self.bound)
+            .map(move |(r, b)| (r[i] / b[i]).powi(2))
+    }
+}
+
 fn linear_runs(s: &Scenario, seeds: std::ops::Range<u64>) -> LinearRuns {
     linear_runs_with(s, seeds, false)
 }
@@ -430,12 +440,7 @@ fn on_a_linear_gaussian_scenario_the_kalman_filter_and_the_mhe_have_rmse_at_the_
             let sum_sq: f64 = c.iter().flatten().map(|v| v * v).sum();
             let sd = (2.0 * sum_sq).sqrt() / (k * b2);
             let se = sd / (LINEAR_SEEDS as f64).sqrt();
-            let squared = runs
-                .rmse
-                .iter()
-                .zip(&runs.bound)
-                .map(|(r, b)| (r[i] / b[i]).powi(2));
-            let (mean, sample_se) = mean_and_se(squared);
+            let (mean, sample_se) = mean_and_se(runs.squared_ratios(i));
             assert!(
                 (mean - 1.0).abs() <= 4.0 * se,
                 "{kind:?}, state {i}: mean (RMSE / bound)^2 = {mean}, SE {se}"
@@ -469,12 +474,7 @@ fn on_a_linear_gaussian_scenario_no_estimator_is_below_the_bound() {
     for (name, s) in cases {
         let runs = linear_runs(&s, 0..LINEAR_SEEDS / 2);
         for i in 0..2 {
-            let squared = runs
-                .rmse
-                .iter()
-                .zip(&runs.bound)
-                .map(|(r, b)| (r[i] / b[i]).powi(2));
-            let (mean, se) = mean_and_se(squared);
+            let (mean, se) = mean_and_se(runs.squared_ratios(i));
             assert!(
                 mean >= 1.0 - 3.0 * se,
                 "{name}, state {i}: mean (RMSE / bound)^2 {mean}, SE {se}"

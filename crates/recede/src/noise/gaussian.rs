@@ -143,21 +143,22 @@ impl GaussianNoise {
             rng.set_stream(START_STREAM_BASE + i as u64);
             start.push((rng, normal));
         }
-        // No state drawn, no start: the first measurement stays noise-free too.
-        let sensors = if start.is_empty() { 0 } else { usize::MAX };
+        self.start_sensor = if start.is_empty() {
+            // No state drawn, no start: the first measurement stays noise-free too.
+            Vec::new()
+        } else {
+            let sensor_normals = &self.normals[self.actuator_std.len()..];
+            sensor_normals
+                .iter()
+                .enumerate()
+                .map(|(j, normal)| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+                    rng.set_stream(START_SENSOR_STREAM_BASE + j as u64);
+                    (rng, *normal)
+                })
+                .collect()
+        };
         self.start = start;
-        self.start_sensor = self
-            .normals
-            .iter()
-            .skip(self.actuator_std.len())
-            .take(sensors)
-            .enumerate()
-            .map(|(j, normal)| {
-                let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-                rng.set_stream(START_SENSOR_STREAM_BASE + j as u64);
-                (rng, *normal)
-            })
-            .collect();
         self.start_outliers = self.draw_start_outliers()?;
         Ok(self)
     }

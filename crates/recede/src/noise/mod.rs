@@ -44,6 +44,8 @@ mod outliers;
 #[cfg(test)]
 mod start_tests;
 #[cfg(test)]
+mod test_support;
+#[cfg(test)]
 mod tests;
 
 pub use codec::{parse_csv, read_csv, to_csv_string, write_csv, write_csv_file};

@@ -1,6 +1,7 @@
 //! The outlier noise model: no outliers leaves every draw as it was, the outlier rate and
 //! size match the setting, and a recording with outliers replays exactly.
 
+use super::test_support::bits;
 use super::*;
 
 const ACT: [f64; 2] = [0.001, 0.026_179_938_779_914_94];
@@ -8,14 +9,6 @@ const SEN: [f64; 2] = [0.001, 0.026_179_938_779_914_94];
 
 fn gaussian(seed: u64) -> GaussianNoise {
     GaussianNoise::new(&ACT, &SEN, seed).unwrap()
-}
-
-fn bits(n: &StepNoise) -> Vec<u64> {
-    n.actuator
-        .iter()
-        .chain(&n.sensor)
-        .map(|v| v.to_bits())
-        .collect()
 }
 
 #[test]

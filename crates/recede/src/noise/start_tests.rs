@@ -3,6 +3,7 @@
 //! in the noise CSV so that they replay bit for bit (files recorded before the first
 //! measurement's noise still read).
 
+use super::test_support::{all_bits, bits, correlation, sample_mean, std_dev};
 use super::*;
 
 const ACT: [f64; 2] = [0.001, 0.026_179_938_779_914_94];
@@ -26,13 +27,6 @@ fn the_start_draw_changes_no_other_draw_and_fills_step_0_only() {
     let mut with = drawn(11);
     for k in 0..50 {
         let (a, b) = (plain.sample(k).unwrap(), with.sample(k).unwrap());
-        let bits = |n: &StepNoise| -> Vec<u64> {
-            n.actuator
-                .iter()
-                .chain(&n.sensor)
-                .map(|v| v.to_bits())
-                .collect()
-        };
         assert_eq!(bits(&a), bits(&b), "step {k}");
         assert!(a.start.is_empty() && a.start_sensor.is_empty());
         assert_eq!(b.start.len(), if k == 0 { 3 } else { 0 }, "step {k}");
@@ -62,8 +56,7 @@ fn the_start_draw_has_the_stated_spread_and_independent_states() {
     let draws: Vec<Vec<f64>> = (0..n).map(|s| drawn(s).sample(0).unwrap().start).collect();
     for (i, &std) in START.iter().enumerate() {
         let v: Vec<f64> = draws.iter().map(|d| d[i]).collect();
-        let mean = v.iter().sum::<f64>() / n as f64;
-        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
+        let (mean, sd) = (sample_mean(&v), std_dev(&v));
         // The sample std's relative SE is 1/sqrt(2n) ~ 1.1 %; the mean's SE is std/sqrt(n).
         assert!(
             (sd / std - 1.0).abs() < 0.05,
@@ -75,13 +68,7 @@ fn the_start_draw_has_the_stated_spread_and_independent_states() {
         );
     }
     let (a, b): (Vec<f64>, Vec<f64>) = draws.iter().map(|d| (d[0], d[2])).unzip();
-    let (ma, mb) = (
-        a.iter().sum::<f64>() / n as f64,
-        b.iter().sum::<f64>() / n as f64,
-    );
-    let cov: f64 = a.iter().zip(&b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let var = |v: &[f64], m: f64| v.iter().map(|x| (x - m).powi(2)).sum::<f64>();
-    let r = cov / (var(&a, ma) * var(&b, mb)).sqrt();
+    let r = correlation(&a, &b);
     assert!(r.abs() < 0.06, "px and theta draws correlate: {r}");
 }
 
@@ -120,16 +107,7 @@ fn a_recording_with_a_start_draw_replays_bit_for_bit() {
     let back = parse_csv(&text, &channels()).unwrap();
     assert_eq!(back.len(), rows.len());
     for (a, b) in back.iter().zip(&rows) {
-        let bits = |n: &StepNoise| -> Vec<u64> {
-            n.actuator
-                .iter()
-                .chain(&n.sensor)
-                .chain(&n.start)
-                .chain(&n.start_sensor)
-                .map(|v| v.to_bits())
-                .collect()
-        };
-        assert_eq!(bits(a), bits(b));
+        assert_eq!(all_bits(a), all_bits(b));
         assert_eq!(a.start.len(), b.start.len());
         assert_eq!(a.start_sensor.len(), b.start_sensor.len());
     }
@@ -203,8 +181,7 @@ fn the_first_measurement_noise_has_the_sensor_spread_and_its_own_streams() {
     let rows: Vec<StepNoise> = (0..n).map(|s| drawn(s).sample(0).unwrap()).collect();
     for (j, &std) in SEN.iter().enumerate() {
         let v: Vec<f64> = rows.iter().map(|r| r.start_sensor[j]).collect();
-        let mean = v.iter().sum::<f64>() / n as f64;
-        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt();
+        let (mean, sd) = (sample_mean(&v), std_dev(&v));
         // As for the start draw: the sample std's relative SE is 1/sqrt(2n) ~ 1.1 %.
         assert!(
             (sd / std - 1.0).abs() < 0.05,
@@ -216,10 +193,7 @@ fn the_first_measurement_noise_has_the_sensor_spread_and_its_own_streams() {
         );
         // Not the noise of step 0's own measurement (y_1) in disguise: uncorrelated with it.
         let w: Vec<f64> = rows.iter().map(|r| r.sensor[j]).collect();
-        let mw = w.iter().sum::<f64>() / n as f64;
-        let cov: f64 = v.iter().zip(&w).map(|(a, b)| (a - mean) * (b - mw)).sum();
-        let var = |x: &[f64], m: f64| x.iter().map(|a| (a - m).powi(2)).sum::<f64>();
-        let r = cov / (var(&v, mean) * var(&w, mw)).sqrt();
+        let r = correlation(&v, &w);
         assert!(
             r.abs() < 0.06,
             "channel {j}: correlation {r} with y_1's noise"

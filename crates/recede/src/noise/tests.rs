@@ -1,3 +1,4 @@
+use super::test_support::{bits, correlation, std_dev};
 use super::*;
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -28,29 +29,6 @@ fn draws(source: &mut NoiseSource, n: usize) -> Vec<StepNoise> {
 
 fn bits_f(n: &StepNoise) -> Vec<f64> {
     n.actuator.iter().chain(&n.sensor).copied().collect()
-}
-
-fn std_dev(values: &[f64]) -> f64 {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-}
-
-fn correlation(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt()
-}
-
-fn bits(n: &StepNoise) -> Vec<u64> {
-    n.actuator
-        .iter()
-        .chain(&n.sensor)
-        .map(|v| v.to_bits())
-        .collect()
 }
 
 #[test]
