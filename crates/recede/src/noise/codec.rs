@@ -114,6 +114,12 @@ fn parse_csv_from(
     }
 
     let na = channels.actuator.len();
+    // Step 0's start groups (the draw, the first measurement's noise): each one either
+    // complete or empty (a run that had none, e.g. the replay of a file without it).
+    let groups = [
+        without_start..columns.len().min(without_start_sensor),
+        without_start_sensor.min(columns.len())..columns.len(),
+    ];
     let mut rows = Vec::new();
     for record in records {
         let record = record.map_err(csv_error)?;
@@ -130,12 +136,6 @@ fn parse_csv_from(
             ));
         }
         let expected = rows.len();
-        // Step 0's start groups (the draw, the first measurement's noise): each one either
-        // complete or empty (a run that had none, e.g. the replay of a file without it).
-        let groups = [
-            without_start..columns.len().min(without_start_sensor),
-            without_start_sensor.min(columns.len())..columns.len(),
-        ];
         let recorded = groups
             .clone()
             .map(|g| expected == 0 && !g.is_empty() && g.clone().any(|c| !record[c].is_empty()));
