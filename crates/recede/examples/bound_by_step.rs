@@ -9,6 +9,7 @@
 //! `recede montecarlo` reports RMSE / bound per run; the mean of that ratio is below 1 for an
 //! estimator at the limit (Jensen's inequality: the bound is on the squared error). Pooled
 //! by step, an estimator at the limit is at 1 in every row, and one below it shows where.
+//! The last row is each run's last step, where the loop stopped on the estimate.
 
 use recede::model::wrap_angle;
 use recede::montecarlo::bound_trace;
@@ -39,6 +40,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let nx = angles.len();
     // Per step: sum of squared errors, sum of bound variances, runs.
     let mut sums: Vec<(Vec<f64>, Vec<f64>, usize)> = Vec::new();
+    // The same at each run's last step, where the loop stopped: the final truth-goal
+    // distance is the estimate's distance plus this error, so no estimator can end nearer
+    // the goal on average than the bound there allows.
+    let mut at_stop = (vec![0.0; nx], vec![0.0; nx], 0usize);
     for seed in 0..seeds {
         let mut noise = s.noise_source(seed)?;
         let r = recede::scenario::run(&s, &mut noise, &LoopSettings::default())?;
@@ -63,8 +68,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let d = if angles[i] { wrap_angle(d) } else { d };
                 err[i] += d * d;
                 bound[i] += trace.variance[k - trace.first][i];
+                if k == last {
+                    at_stop.0[i] += d * d;
+                    at_stop.1[i] += trace.variance[k - trace.first][i];
+                }
             }
             *runs += 1;
+            at_stop.2 += usize::from(k == last);
         }
     }
     let names = s.model_info().states;
@@ -92,5 +102,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         println!();
     }
+    print!("{:>12} {:>7}", "last step", at_stop.2);
+    for i in 0..nx {
+        print!("  {:>12.3}", at_stop.0[i] / at_stop.1[i]);
+    }
+    println!();
     Ok(())
 }
