@@ -46,6 +46,28 @@ pub fn read_csv(
     parse_csv_from(&text, channels, Some(path))
 }
 
+/// What a column of the noise file holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Column {
+    /// The step number.
+    Step,
+    /// An actuator channel.
+    Actuator,
+    /// A sensor channel (the noise of the measurement after the step's control).
+    Sensor,
+    /// Step 0's draw of one start group.
+    Start(StartGroup),
+}
+
+/// The two groups recorded on step 0's row only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum StartGroup {
+    /// The truth's first state around `start` (`start_<state>` columns).
+    Draw = 0,
+    /// The noise of the first measurement `y_0` (`y0_<channel>` columns).
+    FirstMeasurement = 1,
+}
+
 fn parse_csv_from(
     text: &str,
     channels: &NoiseChannels,
@@ -113,14 +135,25 @@ fn parse_csv_from(
         return Err(error(header_line, mismatch, reason));
     }
 
-    let na = channels.actuator.len();
-    // Step 0's start groups (the draw, the first measurement's noise): each one either
-    // complete or empty (a run that had none, e.g. the replay of a file without it).
-    let groups = [
-        without_start..columns.len().min(without_start_sensor),
-        without_start_sensor.min(columns.len())..columns.len(),
-    ];
-    let mut rows = Vec::new();
+    // What each column of this file holds, in the header's order.
+    let roles: Vec<Column> = std::iter::once(Column::Step)
+        .chain(channels.actuator.iter().map(|_| Column::Actuator))
+        .chain(channels.sensor.iter().map(|_| Column::Sensor))
+        .chain(
+            channels
+                .start
+                .iter()
+                .map(|_| Column::Start(StartGroup::Draw)),
+        )
+        .chain(
+            channels
+                .start_sensor
+                .iter()
+                .map(|_| Column::Start(StartGroup::FirstMeasurement)),
+        )
+        .take(columns.len())
+        .collect();
+    let mut rows: Vec<StepNoise> = Vec::new();
     for record in records {
         let record = record.map_err(csv_error)?;
         let line = line_of(&record);
@@ -136,31 +169,40 @@ fn parse_csv_from(
             ));
         }
         let expected = rows.len();
-        let recorded = groups
-            .clone()
-            .map(|g| expected == 0 && !g.is_empty() && g.clone().any(|c| !record[c].is_empty()));
-        for (c, field) in record.iter().enumerate() {
-            let start_column = c >= without_start;
-            let unrecorded = groups
-                .iter()
-                .zip(recorded)
-                .any(|(g, r)| g.contains(&c) && !r);
-            if start_column && expected == 0 && unrecorded {
-                continue;
-            }
-            if start_column && expected > 0 {
-                if !field.is_empty() {
-                    return Err(error(
-                        line,
-                        Some(c),
-                        format!(
-                            "the start draw belongs on step 0's row only; leave it empty \
-                             here, got {field:?}"
-                        ),
-                    ));
+        // Step 0's start groups (the draw, the first measurement's noise) are each either
+        // complete or empty as a whole: empty is a run that had none, e.g. the replay of a
+        // file without it.
+        let recorded = |group: StartGroup| {
+            expected == 0
+                && roles
+                    .iter()
+                    .zip(record.iter())
+                    .any(|(&r, field)| r == Column::Start(group) && !field.is_empty())
+        };
+        let recorded = [
+            recorded(StartGroup::Draw),
+            recorded(StartGroup::FirstMeasurement),
+        ];
+        // First every value that must be there is, and none that must not.
+        for (c, (&role, field)) in roles.iter().zip(record.iter()).enumerate() {
+            match role {
+                Column::Start(_) if expected > 0 => {
+                    if !field.is_empty() {
+                        return Err(error(
+                            line,
+                            Some(c),
+                            format!(
+                                "the start draw belongs on step 0's row only; leave it empty \
+                                 here, got {field:?}"
+                            ),
+                        ));
+                    }
                 }
-            } else if field.is_empty() {
-                return Err(error(line, Some(c), "missing value".into()));
+                Column::Start(group) if !recorded[group as usize] => {}
+                _ if field.is_empty() => {
+                    return Err(error(line, Some(c), "missing value".into()));
+                }
+                _ => {}
             }
         }
         let step: usize = record[0].parse().map_err(|_| {
@@ -179,26 +221,17 @@ fn parse_csv_from(
                 ),
             ));
         }
-        let mut values = Vec::with_capacity(columns.len() - 1);
-        let mut start = Vec::new();
-        let mut start_sensor = Vec::new();
-        let last = if expected == 0 {
-            columns.len()
-        } else {
-            without_start
-        };
-        for (c, field) in record.iter().enumerate().take(last).skip(1) {
-            let target = if c < without_start {
-                &mut values
-            } else if groups[0].contains(&c) {
-                &mut start
-            } else {
-                &mut start_sensor
+        let mut row = StepNoise::default();
+        for (c, (&role, field)) in roles.iter().zip(record.iter()).enumerate() {
+            let target = match role {
+                Column::Step => continue,
+                // Only start columns left empty on purpose get here empty (checked above).
+                _ if field.is_empty() => continue,
+                Column::Actuator => &mut row.actuator,
+                Column::Sensor => &mut row.sensor,
+                Column::Start(StartGroup::Draw) => &mut row.start,
+                Column::Start(StartGroup::FirstMeasurement) => &mut row.start_sensor,
             };
-            if c >= without_start && field.is_empty() {
-                // An unrecorded group (checked above).
-                continue;
-            }
             let v: f64 = field
                 .parse()
                 .map_err(|_| error(line, Some(c), format!("not a number: {field:?}")))?;
@@ -211,13 +244,7 @@ fn parse_csv_from(
             }
             target.push(v);
         }
-        let sensor = values.split_off(na);
-        rows.push(StepNoise {
-            actuator: values,
-            sensor,
-            start,
-            start_sensor,
-        });
+        rows.push(row);
     }
     if rows.is_empty() {
         return Err(error(
