@@ -429,8 +429,17 @@ fn a_bound_gives_rmse_over_bound_columns_and_statistics() {
         csv.lines().next().unwrap().contains(",bound_rmse_theta,"),
         "{csv}"
     );
+    let squares = result
+        .summary
+        .squared_rmse_over_bound
+        .as_ref()
+        .expect("squares");
+    for r in squares {
+        assert_eq!((r.count, r.mean, r.percentiles.max), (3, 4.0, 4.0));
+    }
     let table = montecarlo::format_table(&result);
     assert!(table.contains("RMSE / bound theta"), "{table}");
+    assert!(table.contains("(RMSE / bound)^2 theta"), "{table}");
     // Read back, the bound is kept.
     let dir = scratch_dir("bound");
     montecarlo::write(&dir, &result, false).unwrap();

@@ -15,7 +15,7 @@ fn summary(path: &std::path::Path) -> serde_json::Value {
 
 /// The ratios and bounds of a summary: one entry per state, each with a finite mean.
 fn check_ratios(json: &serde_json::Value, runs: u64) {
-    for key in ["rmse_over_bound", "bound_rmse"] {
+    for key in ["rmse_over_bound", "squared_rmse_over_bound", "bound_rmse"] {
         let stats = json[key]
             .as_array()
             .unwrap_or_else(|| panic!("{key}: {json}"));
@@ -30,6 +30,21 @@ fn check_ratios(json: &serde_json::Value, runs: u64) {
     // estimators on average, so the ratios are not tiny.
     for s in json["rmse_over_bound"].as_array().unwrap() {
         assert!(s["mean"].as_f64().unwrap() > 0.5, "{s}");
+    }
+    // The mean of the squares is at least the square of the mean (Jensen).
+    let means = |key: &str| -> Vec<f64> {
+        json[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["mean"].as_f64().unwrap())
+            .collect()
+    };
+    for (r, r2) in means("rmse_over_bound")
+        .iter()
+        .zip(means("squared_rmse_over_bound"))
+    {
+        assert!(r2 >= r * r * (1.0 - 1e-12), "{r}^2 > {r2}");
     }
 }
 
@@ -101,6 +116,7 @@ fn shards_with_the_bound_merge_byte_for_byte_and_no_bound_leaves_it_out() {
     run(&["-n", "2", "--no-bound", "--out", "plain"]);
     let json = summary(&cwd.join("plain/summary.json"));
     assert!(json.get("rmse_over_bound").is_none(), "{json}");
+    assert!(json.get("squared_rmse_over_bound").is_none(), "{json}");
     assert!(json.get("bound_rmse").is_none(), "{json}");
     let csv = fs::read_to_string(cwd.join("plain/runs.csv")).unwrap();
     assert!(!csv.contains("bound_rmse_"), "{csv}");

@@ -152,7 +152,8 @@ pub fn format_table(result: &MonteCarloResult) -> String {
 }
 
 /// The per-run statistics rows of a summary: the final distances, the RMSE of each state,
-/// RMSE / bound of each state when there is a bound, and the steps.
+/// RMSE / bound and its square (1 on average at the limit) of each state when there is a
+/// bound, and the steps.
 fn stat_rows(s: &Summary) -> Vec<(String, Stats)> {
     let mut rows = vec![
         (
@@ -179,6 +180,11 @@ fn stat_rows(s: &Summary) -> Vec<(String, Stats)> {
     if let Some(ratios) = &s.rmse_over_bound {
         for (name, stats) in s.states.iter().zip(ratios) {
             rows.push((format!("RMSE / bound {name}"), *stats));
+        }
+    }
+    if let Some(squares) = &s.squared_rmse_over_bound {
+        for (name, stats) in s.states.iter().zip(squares) {
+            rows.push((format!("(RMSE / bound)^2 {name}"), *stats));
         }
     }
     rows.push(("steps".to_string(), s.steps));

@@ -236,6 +236,12 @@ pub struct Summary {
     /// correlated from step to step).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rmse_over_bound: Option<Vec<Stats>>,
+    /// `(RMSE / bound)^2` per state, over the runs that have a bound (absent when none has):
+    /// the ratio to read against the limit. Its mean is 1 for an estimator at the bound and
+    /// above 1 for one short of it, up to its sampling error (about its spread over the
+    /// square root of the count).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub squared_rmse_over_bound: Option<Vec<Stats>>,
     /// Steps per run.
     pub steps: Stats,
     /// MPC iterations per solve: the per-run medians.
@@ -303,16 +309,19 @@ impl Summary {
                 })
                 .collect()
         });
-        let rmse_over_bound = (!bounded.is_empty()).then(|| {
-            (0..nx)
-                .map(|i| {
-                    Stats::of(bounded.iter().map(|(o, b)| {
-                        o.summary.rmse.get(i).copied().unwrap_or(f64::NAN)
-                            / b.get(i).copied().unwrap_or(f64::NAN)
-                    }))
-                })
-                .collect()
-        });
+        let ratio = |o: &RunOutcome, b: &[f64], i: usize| {
+            o.summary.rmse.get(i).copied().unwrap_or(f64::NAN)
+                / b.get(i).copied().unwrap_or(f64::NAN)
+        };
+        let ratio_stats = |power: i32| -> Option<Vec<Stats>> {
+            (!bounded.is_empty()).then(|| {
+                (0..nx)
+                    .map(|i| Stats::of(bounded.iter().map(|(o, b)| ratio(o, b, i).powi(power))))
+                    .collect()
+            })
+        };
+        let rmse_over_bound = ratio_stats(1);
+        let squared_rmse_over_bound = ratio_stats(2);
         Summary {
             scenario: meta.scenario.clone(),
             scenario_digest: meta.scenario_digest.clone(),
@@ -343,6 +352,7 @@ impl Summary {
                 .collect(),
             bound_rmse,
             rmse_over_bound,
+            squared_rmse_over_bound,
             steps: stats(&|o| o.summary.steps as f64),
             mpc_iterations_median: stats(&|o| o.summary.mpc_iterations.median),
             estimator_iterations_median: stats(&|o| o.summary.estimator_iterations.median),
