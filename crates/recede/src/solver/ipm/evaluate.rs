@@ -6,25 +6,50 @@ use super::*;
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     /// Evaluates values, first derivatives and the Newton Hessian at the current iterate.
     /// Returns `false` when anything is not finite.
+    ///
+    /// At [`Point::Trial`] it evaluates the line search's trial point instead, with the
+    /// costates the accepted step would give it, so that an accepted trial point needs no
+    /// second evaluation; the path multipliers' step depends on the slacks' clamp, so a
+    /// trial point is only evaluated so without path constraints.
     pub(super) fn evaluate<P: Ocp<NX, NU>>(
         &mut self,
         problem: &P,
         n: usize,
         mode: HessianMode,
+        at: Point,
     ) -> bool {
         let m = self.num_path;
+        debug_assert!(m == 0 || at == Point::Current);
         let mut ok = true;
         for k in 0..=n {
-            let x = self.iterate.state(k);
+            let (xv, uv, x_next, lam_next_v) = match at {
+                Point::Current => (
+                    self.iterate.x[k],
+                    self.iterate.u[k.min(n - 1)],
+                    self.iterate.x[(k + 1).min(n)],
+                    self.iterate.lam[(k + 1).min(n)],
+                ),
+                Point::Trial(alpha) => {
+                    let next = (k + 1).min(n);
+                    let lam = self.iterate.lam[next];
+                    (
+                        self.stages[k].x_trial,
+                        self.stages[k].u_trial,
+                        self.stages[next].x_trial,
+                        lam + (self.stages[next].lam_new - lam) * alpha,
+                    )
+                }
+            };
+            let x: [f64; NX] = xv.into();
             let range = k * m..(k + 1) * m;
             let zk = &self.iterate.z[range.clone()];
             let st = &mut self.stages[k];
             if k < n {
-                let u = self.iterate.control(k);
+                let u: [f64; NU] = uv.into();
                 let mut cd = CostDerivatives::default();
                 let own_cost = problem.stage_cost_derivatives(k, &x, &u, &mut cd);
                 let lam_next: [f64; NX] = match mode {
-                    HessianMode::Exact => self.iterate.lam[k + 1].into(),
+                    HessianMode::Exact => lam_next_v.into(),
                     HessianMode::GaussNewton => [0.0; NX],
                 };
                 let dynamics = if own_cost {
@@ -61,7 +86,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                         }
                     }
                     (HessianMode::Exact, None) => {
-                        stage_second_order(problem, k, &x, &u, &self.iterate.lam[k + 1], !own_cost)
+                        stage_second_order(problem, k, &x, &u, &lam_next_v, !own_cost)
                     }
                     (HessianMode::GaussNewton, None) => {
                         let mut d = stage_first_order(problem, k, &x, &u, !own_cost);
@@ -96,7 +121,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.f = d.f;
                 st.a = d.a;
                 st.b = d.b;
-                st.c = d.f - self.iterate.x[k + 1];
+                st.c = d.f - x_next;
                 st.cost = d.cost;
                 st.grad_x = d.gx;
                 st.grad_u = d.gu;

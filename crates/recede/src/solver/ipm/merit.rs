@@ -63,12 +63,18 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
 
     /// Sets the trial point at step `alpha` and returns its barrier objective and l1
     /// constraint violation (infinite when not finite).
+    ///
+    /// With `derivatives` (only without path constraints) it evaluates the trial point's
+    /// derivatives too, into the stage workspace, and records in `self.trial_eval` whether
+    /// they are finite: the first trial point of a step is usually accepted, and its values
+    /// are then the next iteration's, so evaluating it once for both saves a pass.
     pub(super) fn trial_merit<P: Ocp<NX, NU>>(
         &mut self,
         problem: &P,
         n: usize,
         alpha: f64,
         mu: f64,
+        derivatives: bool,
     ) -> (f64, f64) {
         let m = self.num_path;
         for k in 0..=n {
@@ -78,6 +84,19 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.u_trial = self.iterate.u[k] + st.du * alpha;
             }
         }
+        if derivatives && m == 0 {
+            let finite = self.evaluate(problem, n, self.settings.hessian, Point::Trial(alpha));
+            self.trial_eval = Some(finite);
+            let mut cost = 0.0;
+            let mut viol = 0.0;
+            for st in &self.stages[..n] {
+                cost += st.cost;
+                viol += st.c.lp_norm(1);
+            }
+            cost += self.stages[n].cost;
+            return self.trial_parts(n, mu, cost, viol);
+        }
+        self.trial_eval = None;
         let rho = self.settings.path_penalty;
         let mut cost = 0.0;
         for j in 0..(n + 1) * m {
@@ -108,6 +127,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 viol += (g[i] + self.path.s_trial[k * m + i] - self.path.e_trial[k * m + i]).abs();
             }
         }
+        self.trial_parts(n, mu, cost, viol)
+    }
+
+    /// The trial point's barrier objective and violation from its cost and violation
+    /// (infinite when not finite), remembered in `last_trial`.
+    fn trial_parts(&mut self, n: usize, mu: f64, cost: f64, viol: f64) -> (f64, f64) {
         let stages = &self.stages;
         let log = self.log_barrier(
             n,
@@ -210,9 +235,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         // The barrier objective's round-off: a sum of many stage terms, each rounded.
         let noise = ROUNDOFF * f64::EPSILON * phi0.abs().max(1.0);
         let theta_noise = theta0.max(1e-8 * limits.theta_min);
+        let mut first = false;
         for trial in 0..MAX_BACKTRACKS {
             info.line_search_trials += 1;
-            let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
+            let derivatives = trial == 0 && self.speculate;
+            let (phi, theta) = self.trial_merit(problem, n, alpha, mu, derivatives);
+            first = trial == 0;
             if trial == 0
                 && (alpha * slope).abs() <= noise
                 && phi <= phi0 + noise
@@ -256,11 +284,16 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         }
         if !accepted {
             // Keep the last (tiny) trial point only if it is finite.
-            let (phi, theta) = self.trial_merit(problem, n, alpha, mu);
+            let (phi, theta) = self.trial_merit(problem, n, alpha, mu, false);
             if !phi.is_finite() || !theta.is_finite() {
                 alpha = 0.0;
             }
         }
+        // Derivatives at the first trial point pay off while first trial points are
+        // accepted; after a backtrack the next first trial is evaluated for values only.
+        let first = accepted && first;
+        self.speculate = first;
+        self.evaluated = if first { self.trial_eval.take() } else { None };
         LineStep {
             alpha,
             accepted,

@@ -28,7 +28,8 @@ use observer::IterationRecord;
 use start::Begin;
 use std::time::Instant;
 use work::{
-    elastic_terms, Directions, FilterLimits, LineStep, LogSum, MeritParts, PathWork, Residuals,
+    elastic_terms, Directions, FilterLimits, LineStep, LogSum, MeritParts, PathWork, Point,
+    Residuals,
 };
 
 /// Multipliers are kept within this factor of their barrier values (IPOPT's kappa_Sigma).
@@ -76,6 +77,13 @@ pub struct Solver<const NX: usize, const NU: usize> {
     merit_cache: Option<MeritParts>,
     /// The same quantities of the last trial point.
     last_trial: MeritParts,
+    /// Whether the next line search evaluates its first trial point's derivatives too.
+    speculate: bool,
+    /// Whether the last trial point's derivatives are in the workspace, and finite.
+    trial_eval: Option<bool>,
+    /// The same for the current iterate: set when the accepted trial point was evaluated
+    /// with its derivatives, so the next iteration need not evaluate it again.
+    evaluated: Option<bool>,
 }
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
@@ -121,6 +129,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             filter: Vec::with_capacity(256),
             merit_cache: None,
             last_trial: MeritParts::default(),
+            speculate: true,
+            trial_eval: None,
+            evaluated: None,
         })
     }
 
@@ -227,7 +238,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut last = Residuals::UNKNOWN;
         let mut iteration = 0usize;
         let status = loop {
-            if !self.evaluate(problem, n, settings.hessian) {
+            let finite = match self.evaluated.take() {
+                Some(finite) => finite,
+                None => self.evaluate(problem, n, settings.hessian, Point::Current),
+            };
+            if !finite {
                 break SolveStatus::NonFinite;
             }
             let res = self.residuals(n, free);
@@ -266,7 +281,14 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             iteration += 1;
             if stalls >= MAX_STALLS {
-                last = self.residuals(n, free);
+                // The residuals of the iterate returned, at its own derivatives.
+                let finite = match self.evaluated.take() {
+                    Some(finite) => finite,
+                    None => self.evaluate(problem, n, settings.hessian, Point::Current),
+                };
+                if finite {
+                    last = self.residuals(n, free);
+                }
                 break stuck_status(&settings, &last);
             }
         };

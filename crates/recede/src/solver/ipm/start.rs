@@ -58,6 +58,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         self.initialize_duals(problem, n, warm, push);
         self.filter.clear();
         self.merit_cache = None;
+        self.speculate = true;
+        self.evaluated = None;
         Ok(Begin {
             n,
             free: fixed.is_none(),

@@ -157,3 +157,11 @@ impl MeritParts {
         self.cost.is_finite() && self.log_sum.is_finite() && self.violation.is_finite()
     }
 }
+
+/// Where [`Solver::evaluate`] evaluates: the current iterate, or the trial point at a
+/// primal step (the costates moved by the same step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Point {
+    Current,
+    Trial(f64),
+}
