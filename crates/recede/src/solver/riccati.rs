@@ -98,15 +98,20 @@ impl<const NX: usize, const NU: usize> Default for StageWork<NX, NU> {
 ///
 /// Returns `false` when a reduced control Hessian (or, with a free first state, the first
 /// cost-to-go) is not positive definite: the inertia is wrong and `delta` must grow.
+///
+/// With the reduced control Hessian `R = L L'`, `Y = L^-1 S` and `y = L^-1 (r + B'e)`, the
+/// cost-to-go is `Q - Y'Y` and `q + A'e - Y'y`: the control Hessian's inverse is never
+/// formed, and `P` comes out symmetric from its upper triangle.
 pub(crate) fn backward<const NX: usize, const NU: usize>(
     stages: &mut [StageWork<NX, NU>],
     n: usize,
     delta: f64,
     free_initial_state: bool,
 ) -> bool {
-    let dx_eye = SMatrix::<f64, NX, NX>::identity() * delta;
-    let du_eye = SMatrix::<f64, NU, NU>::identity() * delta;
-    let mut p = stages[n].qq + dx_eye;
+    let mut p = stages[n].qq;
+    for i in 0..NX {
+        p[(i, i)] += delta;
+    }
     let mut pv = stages[n].qv;
     stages[n].p = p;
     stages[n].pv = pv;
@@ -114,18 +119,38 @@ pub(crate) fn backward<const NX: usize, const NU: usize>(
         let st = &mut stages[k];
         let pa = p * st.a;
         let pb = p * st.b;
-        let rb = st.rr + du_eye + st.b.transpose() * pb;
-        let sb = st.ss + st.b.transpose() * pa;
-        let qb = st.qq + dx_eye + st.a.transpose() * pa;
         let e = pv + p * st.c;
-        let Some(chol) = rb.cholesky() else {
+        let mut rb = st.rr + st.b.tr_mul(&pb);
+        let sb = st.ss + st.b.tr_mul(&pa);
+        let mut qb = st.qq + st.a.tr_mul(&pa);
+        for i in 0..NU {
+            rb[(i, i)] += delta;
+        }
+        for i in 0..NX {
+            qb[(i, i)] += delta;
+        }
+        let Some(l) = cholesky(&rb) else {
             return false;
         };
-        let gain = -chol.solve(&sb);
-        let kf = -chol.solve(&(st.rv + st.b.transpose() * e));
-        let pk = qb + sb.transpose() * gain;
-        p = (pk + pk.transpose()) * 0.5;
-        pv = st.qv + st.a.transpose() * e + sb.transpose() * kf;
+        let mut y = sb;
+        let mut yv = st.rv + st.b.tr_mul(&e);
+        lower_solve(&l, &mut y);
+        lower_solve(&l, &mut yv);
+        let mut gain = -y;
+        let mut kf = -yv;
+        upper_solve(&l, &mut gain);
+        upper_solve(&l, &mut kf);
+        for j in 0..NX {
+            for i in 0..=j {
+                let mut v = qb[(i, j)];
+                for r in 0..NU {
+                    v -= y[(r, i)] * y[(r, j)];
+                }
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+        pv = st.qv + st.a.tr_mul(&e) - y.tr_mul(&yv);
         st.gain = gain;
         st.kf = kf;
         st.p = p;
@@ -135,6 +160,61 @@ pub(crate) fn backward<const NX: usize, const NU: usize>(
         return false;
     }
     p.iter().all(|v| v.is_finite()) && pv.iter().all(|v| v.is_finite())
+}
+
+/// The lower Cholesky factor of a small symmetric matrix (its lower triangle is read), or
+/// `None` when it is not positive definite (or not finite).
+#[inline(always)]
+fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>> {
+    let mut l = SMatrix::<f64, D, D>::zeros();
+    for j in 0..D {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        // Also rejects NaN.
+        if !(d > 0.0) {
+            return None;
+        }
+        let djj = d.sqrt();
+        l[(j, j)] = djj;
+        for i in j + 1..D {
+            let mut v = m[(i, j)];
+            for k in 0..j {
+                v -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = v / djj;
+        }
+    }
+    Some(l)
+}
+
+/// Solves `L V = B` in place, column by column.
+#[inline(always)]
+fn lower_solve<const D: usize, const C: usize>(l: &SMatrix<f64, D, D>, b: &mut SMatrix<f64, D, C>) {
+    for c in 0..C {
+        for i in 0..D {
+            let mut s = b[(i, c)];
+            for k in 0..i {
+                s -= l[(i, k)] * b[(k, c)];
+            }
+            b[(i, c)] = s / l[(i, i)];
+        }
+    }
+}
+
+/// Solves `L' V = B` in place, column by column.
+#[inline(always)]
+fn upper_solve<const D: usize, const C: usize>(l: &SMatrix<f64, D, D>, b: &mut SMatrix<f64, D, C>) {
+    for c in 0..C {
+        for i in (0..D).rev() {
+            let mut s = b[(i, c)];
+            for k in i + 1..D {
+                s -= l[(k, i)] * b[(k, c)];
+            }
+            b[(i, c)] = s / l[(i, i)];
+        }
+    }
 }
 
 /// Forward rollout of the step and the new costates `lam_k = P_k dx_k + p_k`.

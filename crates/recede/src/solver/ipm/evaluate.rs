@@ -220,15 +220,16 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.huu = SMatrix::zeros();
                 st.cost_hessian = (m == 0).then_some((st.hxx, st.hux, st.huu));
             }
-            ok &= st.cost.is_finite()
-                && st.f.iter().all(|v| v.is_finite())
-                && st.a.iter().all(|v| v.is_finite())
-                && st.b.iter().all(|v| v.is_finite())
-                && st.grad_x.iter().all(|v| v.is_finite())
-                && st.grad_u.iter().all(|v| v.is_finite())
-                && st.hxx.iter().all(|v| v.is_finite())
-                && st.hux.iter().all(|v| v.is_finite())
-                && st.huu.iter().all(|v| v.is_finite());
+            let zero = st.cost * 0.0
+                + zeroed(st.f.iter())
+                + zeroed(st.a.iter())
+                + zeroed(st.b.iter())
+                + zeroed(st.grad_x.iter())
+                + zeroed(st.grad_u.iter())
+                + zeroed(st.hxx.iter())
+                + zeroed(st.hux.iter())
+                + zeroed(st.huu.iter());
+            ok &= zero == 0.0;
         }
         let range = 0..(n + 1) * m;
         ok && self.path.g[range.clone()].iter().all(|v| v.is_finite())
@@ -239,4 +240,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 .iter()
                 .all(|v| v.iter().all(|e| e.is_finite()))
     }
+}
+
+/// The sum of `v * 0` over the entries: 0 when all are finite, NaN otherwise, so one
+/// comparison checks a block without a branch per entry.
+#[inline(always)]
+fn zeroed<'a>(values: impl Iterator<Item = &'a f64>) -> f64 {
+    values.fold(0.0, |acc, v| acc + v * 0.0)
 }
