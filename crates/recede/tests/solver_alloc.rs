@@ -2,7 +2,9 @@
 //! (this test binary's own) sees none during cold solves, nor during warm solves of the
 //! shifted solution, of the seed MPC (Euler, hand-written derivatives) and of the pendulum
 //! swing-up (RK4 on the operation tape, whose thread-local buffers are sized by the first
-//! solve).
+//! solve). Only the test's own thread is counted: the test harness's main thread allocates
+//! while a test runs (its timeout queue), and on a loaded machine that used to land inside
+//! the measured solves.
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -11,15 +13,23 @@ use recede::model::{Discretized, Integrator, Unicycle};
 use recede::ocp::{Bounds, Ocp, TrackingOcp};
 use recede::solver::{Solver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Const-initialised and without a destructor, so reading it never allocates.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+/// Counts one allocation of the calling thread.
+fn count() {
+    ALLOCATIONS.with(|c| c.set(c.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: forwarded unchanged to the system allocator.
         unsafe { System.alloc(layout) }
     }
@@ -28,7 +38,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: forwarded unchanged to the system allocator.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -37,11 +47,11 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations made by `f`.
+/// Allocations made by `f` on this thread.
 fn allocations(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = ALLOCATIONS.with(Cell::get);
     f();
-    ALLOCATIONS.load(Ordering::Relaxed) - before
+    ALLOCATIONS.with(Cell::get) - before
 }
 
 fn check<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(ocp: &P, x: [f64; NX]) {
