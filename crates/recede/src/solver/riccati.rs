@@ -30,6 +30,15 @@ pub(crate) struct StageWork<const NX: usize, const NU: usize> {
     pub hi_x: SVector<f64, NX>,
     pub lo_u: SVector<f64, NU>,
     pub hi_u: SVector<f64, NU>,
+    /// Whether any state (control) bound is finite: the barrier passes skip open blocks.
+    pub bounded_x: bool,
+    pub bounded_u: bool,
+    /// Inverse distances to the bounds at the current iterate (0 for an infinite bound),
+    /// computed with the residuals and shared by the condensing and the direction pass.
+    pub inv_lo_x: SVector<f64, NX>,
+    pub inv_hi_x: SVector<f64, NX>,
+    pub inv_lo_u: SVector<f64, NU>,
+    pub inv_hi_u: SVector<f64, NU>,
     // Condensed (barrier-augmented) Hessian blocks and gradient.
     pub qq: SMatrix<f64, NX, NX>,
     pub ss: SMatrix<f64, NU, NX>,
@@ -72,6 +81,12 @@ impl<const NX: usize, const NU: usize> Default for StageWork<NX, NU> {
             hi_x: SVector::repeat(f64::INFINITY),
             lo_u: SVector::repeat(f64::NEG_INFINITY),
             hi_u: SVector::repeat(f64::INFINITY),
+            bounded_x: false,
+            bounded_u: false,
+            inv_lo_x: SVector::zeros(),
+            inv_hi_x: SVector::zeros(),
+            inv_lo_u: SVector::zeros(),
+            inv_hi_u: SVector::zeros(),
             qq: SMatrix::zeros(),
             ss: SMatrix::zeros(),
             rr: SMatrix::zeros(),

@@ -46,38 +46,54 @@ impl StepLimits {
 }
 
 impl<const D: usize> BoxBlock<'_, D> {
-    /// Pushes each `distance * multiplier` and sums the multipliers.
+    /// Pushes each `distance * multiplier`, sums the multipliers, and writes the inverse
+    /// distances (0 for an infinite bound) for the condensing and direction passes.
     #[inline(always)]
-    pub fn products<F: FnMut(f64)>(&self, out: &mut Products<F>) {
+    pub fn products<F: FnMut(f64)>(
+        &self,
+        out: &mut Products<F>,
+        inv_lo: &mut SVector<f64, D>,
+        inv_hi: &mut SVector<f64, D>,
+    ) {
         for i in 0..D {
+            inv_lo[i] = 0.0;
+            inv_hi[i] = 0.0;
             if self.lo[i].is_finite() {
-                (out.product)((self.value[i] - self.lo[i]) * self.zl[i]);
+                let d = self.value[i] - self.lo[i];
+                (out.product)(d * self.zl[i]);
                 out.sum += self.zl[i];
                 out.count += 1;
+                inv_lo[i] = 1.0 / d;
             }
             if self.hi[i].is_finite() {
-                (out.product)((self.hi[i] - self.value[i]) * self.zu[i]);
+                let d = self.hi[i] - self.value[i];
+                (out.product)(d * self.zu[i]);
                 out.sum += self.zu[i];
                 out.count += 1;
+                inv_hi[i] = 1.0 / d;
             }
         }
     }
+}
 
+/// One block's inverse distances to its bounds (0 for an infinite bound, whose multiplier
+/// is 0 too, so that it drops out of every barrier term without a branch).
+#[derive(Clone, Copy)]
+pub(super) struct Inverses<'a, const D: usize> {
+    pub lo: &'a SVector<f64, D>,
+    pub hi: &'a SVector<f64, D>,
+    pub zl: &'a SVector<f64, D>,
+    pub zu: &'a SVector<f64, D>,
+}
+
+impl<const D: usize> Inverses<'_, D> {
     /// Adds the barrier terms: `z / d` on the Hessian's diagonal, `-+ mu / d` on the
     /// gradient.
     #[inline(always)]
     pub fn condense(&self, mu: f64, hess: &mut SMatrix<f64, D, D>, grad: &mut SVector<f64, D>) {
         for i in 0..D {
-            if self.lo[i].is_finite() {
-                let d = self.value[i] - self.lo[i];
-                hess[(i, i)] += self.zl[i] / d;
-                grad[i] -= mu / d;
-            }
-            if self.hi[i].is_finite() {
-                let d = self.hi[i] - self.value[i];
-                hess[(i, i)] += self.zu[i] / d;
-                grad[i] += mu / d;
-            }
+            hess[(i, i)] += self.zl[i] * self.lo[i] + self.zu[i] * self.hi[i];
+            grad[i] += mu * (self.hi[i] - self.lo[i]);
         }
     }
 
@@ -95,24 +111,22 @@ impl<const D: usize> BoxBlock<'_, D> {
         let tau = out.tau;
         for i in 0..D {
             let dv = step[i];
-            dzl[i] = 0.0;
-            dzu[i] = 0.0;
-            if self.lo[i].is_finite() {
-                let d = self.value[i] - self.lo[i];
-                let z = self.zl[i];
-                dzl[i] = mu / d - z - z / d * dv;
-                out.slope -= mu * dv / d;
-                StepLimits::limit(tau, &mut out.alpha_primal, d, dv);
-                StepLimits::limit(tau, &mut out.alpha_dual, z, dzl[i]);
+            let (il, iu) = (self.lo[i], self.hi[i]);
+            let (zl, zu) = (self.zl[i], self.zu[i]);
+            dzl[i] = mu * il - zl - zl * il * dv;
+            dzu[i] = mu * iu - zu + zu * iu * dv;
+            out.slope += mu * dv * (iu - il);
+            // The distances move by `dv` and `-dv`: relative steps `dv / d`, `-dv / d`.
+            let rl = dv * il;
+            if rl < 0.0 {
+                out.alpha_primal = out.alpha_primal.min(-tau / rl);
             }
-            if self.hi[i].is_finite() {
-                let d = self.hi[i] - self.value[i];
-                let z = self.zu[i];
-                dzu[i] = mu / d - z + z / d * dv;
-                out.slope += mu * dv / d;
-                StepLimits::limit(tau, &mut out.alpha_primal, d, -dv);
-                StepLimits::limit(tau, &mut out.alpha_dual, z, dzu[i]);
+            let ru = -dv * iu;
+            if ru < 0.0 {
+                out.alpha_primal = out.alpha_primal.min(-tau / ru);
             }
+            StepLimits::limit(tau, &mut out.alpha_dual, zl, dzl[i]);
+            StepLimits::limit(tau, &mut out.alpha_dual, zu, dzu[i]);
         }
     }
 }

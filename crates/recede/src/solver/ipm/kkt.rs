@@ -2,12 +2,14 @@
 //! the stage blocks, the inertia-correcting factorisation, and the dual and slack steps
 //! derived from the primal step.
 
-use super::bounds::{BoxBlock, Products, StepLimits};
+use super::bounds::{BoxBlock, Inverses, Products, StepLimits};
 use super::*;
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
-    /// Infinity norms of the KKT residuals for barrier parameter `mu`, with IPOPT's scaling.
-    pub(super) fn residuals(&self, n: usize, free: bool) -> Residuals {
+    /// Infinity norms of the KKT residuals for barrier parameter `mu`, with IPOPT's scaling;
+    /// on the way, the inverse distances to the bounds that condensing and the direction
+    /// pass share.
+    pub(super) fn residuals(&mut self, n: usize, free: bool) -> Residuals {
         let m = self.num_path;
         let rho = self.settings.path_penalty;
         let it = &self.iterate;
@@ -26,7 +28,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut mult_sum = 0.0;
         let mut mult_count = 0usize;
         for k in 0..=n {
-            let st = &self.stages[k];
+            let st = &mut self.stages[k];
             let mut rx = st.grad_x - it.zl_x[k] + it.zu_x[k] - it.lam[k];
             let mut ru = st.grad_u;
             if k < n {
@@ -54,9 +56,25 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             if k < n {
                 stat = stat.max(ru.amax());
             }
-            self.state_block(k).products(&mut bounds);
-            if k < n {
-                self.control_block(k).products(&mut bounds);
+            if st.bounded_x {
+                let block = BoxBlock {
+                    lo: &st.lo_x,
+                    hi: &st.hi_x,
+                    value: &it.x[k],
+                    zl: &it.zl_x[k],
+                    zu: &it.zu_x[k],
+                };
+                block.products(&mut bounds, &mut st.inv_lo_x, &mut st.inv_hi_x);
+            }
+            if k < n && st.bounded_u {
+                let block = BoxBlock {
+                    lo: &st.lo_u,
+                    hi: &st.hi_u,
+                    value: &it.u[k],
+                    zl: &it.zl_u[k],
+                    zu: &it.zu_u[k],
+                };
+                block.products(&mut bounds, &mut st.inv_lo_u, &mut st.inv_hi_u);
             }
         }
         let (bound_sum, bound_count) = (bounds.sum, bounds.count);
@@ -88,19 +106,19 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             st.ss = st.hux;
             st.rr = st.huu;
             st.rv = st.grad_u;
-            let x_block = BoxBlock {
-                lo: &st.lo_x,
-                hi: &st.hi_x,
-                value: &it.x[k],
-                zl: &it.zl_x[k],
-                zu: &it.zu_x[k],
-            };
-            x_block.condense(mu, &mut st.qq, &mut st.qv);
-            if k < n {
-                let u_block = BoxBlock {
-                    lo: &st.lo_u,
-                    hi: &st.hi_u,
-                    value: &it.u[k],
+            if st.bounded_x {
+                let x_block = Inverses {
+                    lo: &st.inv_lo_x,
+                    hi: &st.inv_hi_x,
+                    zl: &it.zl_x[k],
+                    zu: &it.zu_x[k],
+                };
+                x_block.condense(mu, &mut st.qq, &mut st.qv);
+            }
+            if k < n && st.bounded_u {
+                let u_block = Inverses {
+                    lo: &st.inv_lo_u,
+                    hi: &st.inv_hi_u,
                     zl: &it.zl_u[k],
                     zu: &it.zu_u[k],
                 };
@@ -172,21 +190,26 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let st = &mut self.stages[k];
             out.slope += st.grad_x.dot(&st.dx);
             step_norm = step_norm.max(st.dx.amax());
-            let x_block = BoxBlock {
-                lo: &st.lo_x,
-                hi: &st.hi_x,
-                value: &it.x[k],
-                zl: &it.zl_x[k],
-                zu: &it.zu_x[k],
-            };
-            x_block.directions(&st.dx, mu, &mut st.dzl_x, &mut st.dzu_x, &mut out);
+            if st.bounded_x {
+                let x_block = Inverses {
+                    lo: &st.inv_lo_x,
+                    hi: &st.inv_hi_x,
+                    zl: &it.zl_x[k],
+                    zu: &it.zu_x[k],
+                };
+                x_block.directions(&st.dx, mu, &mut st.dzl_x, &mut st.dzu_x, &mut out);
+            } else {
+                st.dzl_x = SVector::zeros();
+                st.dzu_x = SVector::zeros();
+            }
             if k < n {
                 out.slope += st.grad_u.dot(&st.du);
                 step_norm = step_norm.max(st.du.amax());
-                let u_block = BoxBlock {
-                    lo: &st.lo_u,
-                    hi: &st.hi_u,
-                    value: &it.u[k],
+            }
+            if k < n && st.bounded_u {
+                let u_block = Inverses {
+                    lo: &st.inv_lo_u,
+                    hi: &st.inv_hi_u,
                     zl: &it.zl_u[k],
                     zu: &it.zu_u[k],
                 };
@@ -223,32 +246,6 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             alpha_dual: out.alpha_dual,
             slope: out.slope,
             step_norm,
-        }
-    }
-
-    /// Stage `k`'s states with their bounds and bound multipliers.
-    fn state_block(&self, k: usize) -> BoxBlock<'_, NX> {
-        let st = &self.stages[k];
-        let it = &self.iterate;
-        BoxBlock {
-            lo: &st.lo_x,
-            hi: &st.hi_x,
-            value: &it.x[k],
-            zl: &it.zl_x[k],
-            zu: &it.zu_x[k],
-        }
-    }
-
-    /// Stage `k`'s controls with their bounds and bound multipliers.
-    fn control_block(&self, k: usize) -> BoxBlock<'_, NU> {
-        let st = &self.stages[k];
-        let it = &self.iterate;
-        BoxBlock {
-            lo: &st.lo_u,
-            hi: &st.hi_u,
-            value: &it.u[k],
-            zl: &it.zl_u[k],
-            zu: &it.zu_u[k],
         }
     }
 }

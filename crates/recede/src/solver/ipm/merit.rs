@@ -18,8 +18,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut log = LogSum::default();
         for k in 0..=n {
             let st = &self.stages[k];
-            log_distances(&st.lo_x, &st.hi_x, &x(k), &mut log);
-            if k < n {
+            if st.bounded_x {
+                log_distances(&st.lo_x, &st.hi_x, &x(k), &mut log);
+            }
+            if k < n && st.bounded_u {
                 log_distances(&st.lo_u, &st.hi_u, &u(k), &mut log);
             }
         }
@@ -168,18 +170,22 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             primal_norm = primal_norm.max(it.x[k].amax());
             let lam = it.lam[k];
             it.lam[k] = lam + (st.lam_new - lam) * alpha;
-            update_multipliers(
-                &st.lo_x,
-                &st.hi_x,
-                &it.x[k],
-                (&mut it.zl_x[k], &mut it.zu_x[k]),
-                (&st.dzl_x, &st.dzu_x),
-                alpha_dual,
-                clamp,
-            );
+            if st.bounded_x {
+                update_multipliers(
+                    &st.lo_x,
+                    &st.hi_x,
+                    &it.x[k],
+                    (&mut it.zl_x[k], &mut it.zu_x[k]),
+                    (&st.dzl_x, &st.dzu_x),
+                    alpha_dual,
+                    clamp,
+                );
+            }
             if k < n {
                 it.u[k] += st.du * alpha;
                 primal_norm = primal_norm.max(it.u[k].amax());
+            }
+            if k < n && st.bounded_u {
                 update_multipliers(
                     &st.lo_u,
                     &st.hi_u,

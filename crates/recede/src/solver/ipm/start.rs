@@ -93,6 +93,13 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.lo_u = SVector::repeat(f64::NEG_INFINITY);
                 st.hi_u = SVector::repeat(f64::INFINITY);
             }
+            let finite = |v: &f64| v.is_finite();
+            st.bounded_x = st.lo_x.iter().chain(st.hi_x.iter()).any(finite);
+            st.bounded_u = st.lo_u.iter().chain(st.hi_u.iter()).any(finite);
+            st.inv_lo_x = SVector::zeros();
+            st.inv_hi_x = SVector::zeros();
+            st.inv_lo_u = SVector::zeros();
+            st.inv_hi_u = SVector::zeros();
             let pairs = st
                 .lo_x
                 .iter()
