@@ -187,8 +187,7 @@ fn cholesky<const D: usize>(m: &SMatrix<f64, D, D>) -> Option<SMatrix<f64, D, D>
         for k in 0..j {
             d -= l[(j, k)] * l[(j, k)];
         }
-        // Also rejects NaN.
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return None;
         }
         let djj = d.sqrt();
