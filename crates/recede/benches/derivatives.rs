@@ -118,6 +118,9 @@ fn derivatives(c: &mut Criterion) {
         b.iter(|| d.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
     });
     group.bench_function("replayed program", |b| {
+        b.iter(|| d.step_derivatives_replayed(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.bench_function("step tape", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
     });
     group.finish();
@@ -142,9 +145,14 @@ fn derivatives(c: &mut Criterion) {
         });
         if integrator == Integrator::Rk4 {
             group.bench_function("replayed program", |b| {
-                b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+                b.iter(|| {
+                    plain.step_derivatives_replayed(black_box(&x), black_box(&u), black_box(&w))
+                })
             });
         }
+        group.bench_function("step tape", |b| {
+            b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+        });
         group.bench_function("hand-written", |b| {
             b.iter(|| own.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
         });

@@ -2,6 +2,7 @@ mod ops;
 mod replay;
 mod scalar_impl;
 mod sensitivity;
+mod step_tape;
 mod tape;
 
 use super::{lift, Dynamics, Scalar};
@@ -62,14 +63,13 @@ impl<M> Discretized<M> {
     /// `w`-weighted Hessian `sum_i w_i d2 F_i`, for either rule and any model.
     ///
     /// With the model's [`Dynamics::rhs_derivatives`] when it has them, for either rule.
-    /// Without them, for RK4: the right-hand side is recorded once per model (and thread)
-    /// as a program of elementary operations and replayed in `f64` at each stage point,
-    /// and its derivatives are propagated through the stages. Every replay is checked
-    /// against a plain evaluation of the model, and recorded afresh where the model takes
-    /// another branch. `None` for the Euler rule without hand-written derivatives (dual
-    /// numbers through the one evaluation are faster, measured in `benches/derivatives.rs`)
-    /// and for models with more than 32 states and controls together: the solver then
-    /// differentiates [`Discretized::step`] whole.
+    /// Without them, the whole step (the rule's stages and the model's right-hand side)
+    /// is recorded at `(x, u)` as a program of elementary operations and swept forward
+    /// (the Jacobians) and forward over reverse (the weighted Hessian); a model that
+    /// branches on its values is thus differentiated on the branch it takes at that point.
+    /// `None` for models with more than 32 states and controls together, and for a model
+    /// differentiated inside another model's right-hand side: the solver then
+    /// differentiates [`Discretized::step`] whole with dual numbers.
     pub fn step_derivatives<const NX: usize, const NU: usize>(
         &self,
         x: &[f64; NX],
@@ -97,6 +97,23 @@ impl<M> Discretized<M> {
             };
             return Some(sensitivity::rk4(&mut p, t, x, u, w));
         }
+        step_tape::derivatives(|x, u| self.step(x, u), x, u, w)
+    }
+
+    /// The earlier path of [`Discretized::step_derivatives`] for RK4 without hand-written
+    /// derivatives: the right-hand side recorded once, replayed at each stage point and
+    /// propagated through the stages. For the benchmarks' comparison only.
+    #[doc(hidden)]
+    pub fn step_derivatives_replayed<const NX: usize, const NU: usize>(
+        &self,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        w: &[f64; NX],
+    ) -> Option<StepDerivatives<NX, NU>>
+    where
+        M: Dynamics<NX, NU>,
+    {
+        let t = self.dt;
         if NX + NU > tape::MAX_INPUTS || self.integrator == Integrator::Euler {
             return None;
         }

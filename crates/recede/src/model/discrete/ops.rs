@@ -62,12 +62,12 @@ pub(super) fn unary(op: Unary, x: f64) -> (f64, f64, f64) {
             let p2 = x.powi(n - 2);
             let p1 = p2 * x;
             let nf = f64::from(n);
-            (p1 * x, nf * p1, nf * (nf - 1.0) * p2)
+            (x.powi(n), nf * p1, nf * (nf - 1.0) * p2)
         }
         Unary::Powf(n) => {
             let p2 = x.powf(n - 2.0);
             let p1 = p2 * x;
-            (p1 * x, n * p1, n * (n - 1.0) * p2)
+            (x.powf(n), n * p1, n * (n - 1.0) * p2)
         }
         Unary::Sqrt => {
             let s = x.sqrt();
@@ -170,7 +170,7 @@ pub(super) fn binary(op: Binary, x: f64, y: f64) -> (f64, [f64; 5]) {
         Binary::Mul => (x * y, [y, x, 0.0, 1.0, 0.0]),
         Binary::Div => {
             let inv = 1.0 / y;
-            let q = x * inv;
+            let q = x / y;
             (q, [inv, -q * inv, 0.0, -inv * inv, 2.0 * q * inv * inv])
         }
         Binary::Rem => (x % y, [1.0, -(x / y).trunc(), 0.0, 0.0, 0.0]),
