@@ -117,9 +117,6 @@ fn derivatives(c: &mut Criterion) {
     group.bench_function("recorded per point", |b| {
         b.iter(|| d.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
     });
-    group.bench_function("replayed program", |b| {
-        b.iter(|| d.step_derivatives_replayed(black_box(&x), black_box(&u), black_box(&w)))
-    });
     group.bench_function("step tape", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
     });
@@ -143,13 +140,6 @@ fn derivatives(c: &mut Criterion) {
         group.bench_function("recorded per point", |b| {
             b.iter(|| plain.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
         });
-        if integrator == Integrator::Rk4 {
-            group.bench_function("replayed program", |b| {
-                b.iter(|| {
-                    plain.step_derivatives_replayed(black_box(&x), black_box(&u), black_box(&w))
-                })
-            });
-        }
         group.bench_function("step tape", |b| {
             b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
         });

@@ -1,8 +1,7 @@
-//! The derivatives of a discrete step for models without hand-written derivatives (RK4:
-//! the right-hand side's recorded program replayed at the stage points and propagated
-//! through the stages; Euler: recorded at its point) against dual numbers
+//! The derivatives of a discrete step for models without hand-written derivatives (the
+//! whole step recorded on the operation tape and swept, either rule) against dual numbers
 //! through the whole step and against finite differences; and the hand-written unicycle
-//! through the same RK4 propagation against its automatic twin.
+//! through the RK4 propagation against its automatic twin.
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -107,7 +106,6 @@ fn check_against_duals<
     w: [f64; NX],
 ) {
     check_rule::<M, NX, NU, NZ>(model, dt, Integrator::Rk4, x, u, w);
-    // The Euler rule through the per-point recording (the solver uses dual numbers).
     check_rule::<M, NX, NU, NZ>(model, dt, Integrator::Euler, x, u, w);
 }
 
@@ -120,11 +118,7 @@ fn check_rule<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: u
     w: [f64; NX],
 ) {
     let d = Discretized::new(model, dt, integrator);
-    let s = match integrator {
-        Integrator::Rk4 => d.step_derivatives(&x, &u, &w),
-        Integrator::Euler => d.step_derivatives_recorded(&x, &u, &w),
-    }
-    .expect("step derivatives");
+    let s = d.step_derivatives(&x, &u, &w).expect("step derivatives");
     let (f, jac_ref, h_ref) = dual_reference::<M, NX, NU, NZ>(&d, &x, &u, &w);
     let (jac, h) = joint::<NX, NU, NZ>(&s);
     let scale = 1.0 + h_ref.amax();
@@ -247,13 +241,18 @@ fn hand_written_rk4_propagation_matches_the_tape() {
 }
 
 #[test]
-fn euler_without_hand_written_derivatives_is_left_to_the_solver() {
-    let d = Discretized::new(PlainUnicycle, 0.1, Integrator::Euler);
-    assert!(d
-        .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3])
-        .is_none());
-    let d = Discretized::new(Unicycle, 0.1, Integrator::Euler);
-    assert!(d
-        .step_derivatives(&[0.0; 3], &[0.0; 2], &[1.0; 3])
-        .is_some());
+fn euler_without_hand_written_derivatives_matches_the_hand_written_ones() {
+    let (x, u, w) = ([0.3, -0.2, 0.4], [0.5, 0.2], [1.5, -2.0, 0.7]);
+    let tape = Discretized::new(PlainUnicycle, 0.1, Integrator::Euler)
+        .step_derivatives(&x, &u, &w)
+        .expect("tape");
+    let own = Discretized::new(Unicycle, 0.1, Integrator::Euler)
+        .step_derivatives(&x, &u, &w)
+        .expect("hand-written");
+    assert!((own.f - tape.f).amax() < 1e-15);
+    assert!((own.a - tape.a).amax() < 1e-15);
+    assert!((own.b - tape.b).amax() < 1e-15);
+    assert!((own.hxx - tape.hxx).amax() < 1e-15);
+    assert!((own.hux - tape.hux).amax() < 1e-15);
+    assert!((own.huu - tape.huu).amax() < 1e-15);
 }

@@ -1,8 +1,8 @@
-//! The right-hand side recorded once and replayed at every RK4 stage point gives the same
-//! derivatives as a recording at each point (the earlier path), on the
-//! built-in models stripped of their hand-written derivatives and on the cart pendulum;
-//! and the replay stays right when the model changes branch or when another instance of
-//! the same type (other constants) is differentiated at the same time.
+//! The whole step recorded on the operation tape at each point gives the same derivatives
+//! as the right-hand side recorded at each stage point and propagated through the stages
+//! (the earlier path), on the built-in models stripped of their hand-written derivatives
+//! and on the cart pendulum; and stays right when the model changes branch or when another
+//! instance of the same type (other constants) is differentiated at the same time.
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -51,19 +51,15 @@ fn scale<const NX: usize, const NU: usize>(a: &StepDerivatives<NX, NU>) -> f64 {
     .fold(0.0, f64::max)
 }
 
-/// Replay against recording at every point (RK4) at a few points `(x, u, w)` made from
-/// `base` by deterministic offsets; a second evaluation at the same point (the cached
-/// program) agrees too. The Euler rule is left to the solver's dual numbers.
+/// The tape against recording at every stage point, for both rules, at a few points
+/// `(x, u, w)` made from `base` by deterministic offsets; a second evaluation at the same
+/// point agrees too.
 fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize>(
     model: M,
     dt: f64,
     base: ([f64; NX], [f64; NU]),
 ) {
-    assert!(Discretized::new(model, dt, Integrator::Euler)
-        .step_derivatives(&base.0, &base.1, &[1.0; NX])
-        .is_none());
-    {
-        let integrator = Integrator::Rk4;
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
         let d = Discretized::new(model, dt, integrator);
         for p in 0..5 {
             let s = p as f64;

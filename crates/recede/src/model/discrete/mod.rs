@@ -1,5 +1,4 @@
 mod ops;
-mod replay;
 mod scalar_impl;
 mod sensitivity;
 mod step_tape;
@@ -100,37 +99,11 @@ impl<M> Discretized<M> {
         step_tape::derivatives(|x, u| self.step(x, u), x, u, w)
     }
 
-    /// The earlier path of [`Discretized::step_derivatives`] for RK4 without hand-written
-    /// derivatives: the right-hand side recorded once, replayed at each stage point and
-    /// propagated through the stages. For the benchmarks' comparison only.
-    #[doc(hidden)]
-    pub fn step_derivatives_replayed<const NX: usize, const NU: usize>(
-        &self,
-        x: &[f64; NX],
-        u: &[f64; NU],
-        w: &[f64; NX],
-    ) -> Option<StepDerivatives<NX, NU>>
-    where
-        M: Dynamics<NX, NU>,
-    {
-        let t = self.dt;
-        if NX + NU > tape::MAX_INPUTS || self.integrator == Integrator::Euler {
-            return None;
-        }
-        let mut z = [0.0; tape::MAX_INPUTS];
-        z[..NX].copy_from_slice(x);
-        z[NX..NX + NU].copy_from_slice(u);
-        let replayed = replay::with_program(&self.model, &z[..NX + NU], |p| {
-            sensitivity::rk4(p, t, x, u, w)
-        });
-        replayed.or_else(|| self.step_derivatives_recorded(x, u, w))
-    }
-
-    /// [`Discretized::step_derivatives`] for a model without hand-written derivatives, with
-    /// the right-hand side recorded afresh at every stage point instead of replayed: the
-    /// fallback when the thread's program cache is in use, and the reference that tests
-    /// and benchmarks compare the replay with. `None` above 32 states and controls. For
-    /// the Euler rule too (the solver does not use it there).
+    /// [`Discretized::step_derivatives`] for a model without hand-written derivatives by the
+    /// earlier path: the right-hand side recorded at every stage point on its own, and its
+    /// derivatives propagated through the stages in `f64` matrices. The independent
+    /// reference that tests and benchmarks compare the whole-step tape with. `None` above
+    /// 32 states and controls.
     #[doc(hidden)]
     pub fn step_derivatives_recorded<const NX: usize, const NU: usize>(
         &self,

@@ -1,7 +1,7 @@
 //! The elementary operations of a right-hand side with their values and first and second
-//! local partial derivatives: one definition shared by the recording number types and the
-//! replay of a recorded program, so that a replayed value equals the recorded one bit for
-//! bit.
+//! local partial derivatives: one definition shared by the recording number types. The
+//! values are those of the plain `f64` functions, so that a recorded step's value equals
+//! the plain evaluation's bit for bit.
 
 /// A function of one argument.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -12,9 +12,9 @@
 //!   operation of the rule is linear.
 //!
 //! At each point the right-hand side's derivatives come from the model's hand-written
-//! [`Dynamics::rhs_derivatives`] when it has them, or else from the model's program
-//! recorded once and replayed ([`super::replay`]), or from a recording of the right-hand
-//! side at that point on an operation tape ([`super::tape`]).
+//! [`Dynamics::rhs_derivatives`] when it has them, or else from a recording of the
+//! right-hand side at that point on an operation tape ([`super::tape`]: the reference
+//! that the whole-step tape of [`super::step_tape`] is tested against).
 
 use super::tape::{self, Segment, Taped, MAX_INPUTS};
 use super::StepDerivatives;
