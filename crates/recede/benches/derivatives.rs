@@ -4,39 +4,53 @@
 //! `cargo bench -p recede --bench derivatives`
 //!
 //! - `whole-step AD`: three passes of second-order / hyper-dual numbers through the whole
-//!   discrete step (x directions, u directions, mixed pairs): the solver's path for the
-//!   Euler rule;
+//!   discrete step (x directions, u directions, mixed pairs): what the solver falls back to
+//!   when a step has no derivatives of its own;
 //! - `recorded per point`: the right-hand side recorded on an operation tape at each stage
-//!   point, swept, and propagated through the stages in `f64` (the RK4 path before the
-//!   replay, and the fallback);
-//! - `replayed program`: [`Discretized::step_derivatives`] for RK4, the right-hand side
-//!   recorded once per model and replayed at each stage point (values and local partials,
-//!   tangents over the active inputs only, forward over reverse for the Hessian), each
-//!   replay checked against a plain evaluation of the model;
-//! - `hand-written`: the unicycle's own derivatives (through the same propagation for RK4).
+//!   point, swept, and propagated through the stages in `f64` (the earlier RK4 path, kept
+//!   as the tests' reference);
+//! - `step tape`: [`Discretized::step_derivatives`] without hand-written derivatives, either
+//!   rule: the whole step recorded on the compact tape at the point and swept once forward
+//!   (tangents over all inputs) and once forward over reverse (the weighted Hessian);
+//! - `hand-written`: the unicycle's own derivatives (through the RK4 propagation for RK4).
 //!
-//! One run on the shared 2-core machine under a load of about 7 (2026-12-15, criterion
-//! medians, `-- --warm-up-time 1 --measurement-time 3`):
+//! Criterion medians on the shared 2-core machine (2026-12-15, load 1-2, other builds
+//! running; `-- --warm-up-time 1 --measurement-time 2`, the build before and after this
+//! file's last change alternated, two runs each; the two middle columns from a run of an
+//! earlier build with both paths, half an hour before, at load 0.4):
 //!
-//! | per stage | whole-step AD | recorded per point | replayed program | hand-written |
-//! |---|---|---|---|---|
-//! | cart pendulum, RK4 | 9.55 µs | 4.49 µs | 4.64 µs | - |
-//! | unicycle, RK4 | 1.72 µs | 2.27 µs | 2.15 µs | 0.95 µs |
-//! | unicycle, Euler | 340 ns | 484 ns | 577 ns | 99 ns |
+//! | per stage | whole-step AD | recorded per point | replayed program (removed) | step tape | hand-written |
+//! |---|---|---|---|---|---|
+//! | cart pendulum, RK4 | 2.72-2.89 µs | 1.49 µs | 1.37 µs | 1.05-1.12 µs | - |
+//! | cart pendulum, Euler | 632-665 ns | - | - | 287-304 ns | - |
+//! | unicycle, RK4 | 537-539 ns | 721 ns | 881 ns | 473-476 ns | 302-318 ns |
+//! | unicycle, Euler | 121-125 ns | 160 ns | - | 162-166 ns | 33-46 ns |
 //!
-//! The replay is no faster than recording at every point: recording was not the cost.
-//! A profile of the replayed pendulum (perf) puts the time in the reverse sweep (about
-//! 20 %), the tangent sweep (13 %), `sin_cos` (10 %), the value and partials pass (8 %) and
-//! the RK4 propagation's small matrix products (11 %); on the unicycle, with four operations
-//! per point, the fixed cost per point (the propagation, the check, the copies) dominates.
-//! The targets (pendulum 8x faster than whole-step AD, unicycle within 1.5x of
-//! hand-written) need the interpretation itself gone: generated straight-line code per
-//! model, or sweeps fused with the propagation.
+//! Against the targets: the pendulum's RK4 stage is 2.4-2.7x faster than whole-step dual
+//! numbers (target 8x), the unicycle's 1.5-1.6x slower than hand-written (target 1.5x; in
+//! a loaded run 1.49 µs against 0.94 µs, 1.59x). On the 4-operation unicycle the Euler
+//! step is 1.35x slower than dual numbers (the fixed cost of a recording dominates), on the
+//! pendulum 2.2x faster, so the Euler rule uses the tape too.
 //!
-//! Measured alternatives, not kept: one joint pass of `Dual2SVec64<NX + NU>` per stage
-//! point (1.5x slower than whole-step AD on the pendulum), a dense second-order jet type
-//! (no faster than the tape), the tape (recorded or replayed) for the Euler rule (slower
-//! than whole-step AD on the unicycle, table above).
+//! Where the time goes (perf, the pendulum's step tape): the two sweeps 57 %, the model's
+//! evaluation with the recording number 11 % and the thread-local pushes 7 %, `sin_cos`
+//! 9 % (four per step, as in a plain evaluation), the setup and the copy into the result
+//! 8 %, zeroing the adjoints 3 %. The sweeps are bound by arithmetic: every node pays
+//! `phi_a`, `phi_b` and three second partials over `NX + NU` lanes (padded to pairs).
+//!
+//! Measured alternatives, not kept:
+//! - the replayed program (the right-hand side recorded once per model and thread,
+//!   replayed at each stage point, checked against a plain evaluation, propagated through
+//!   the stages): above;
+//! - a first step tape with an enum of operation kinds and a `match` per node in each
+//!   sweep, with dead nodes removed before the sweeps: 3.9 µs on the pendulum, slower than
+//!   the replay: perf put the time on the indirect jump after each node's dispatch (a
+//!   mispredicted branch per node costs more than the multiplications by zero it saves);
+//! - in the uniform sweeps, a branch that skips the second-order terms of sums and
+//!   differences (about half the nodes of an RK4 step): no faster on the pendulum (within
+//!   4 %, either way), 7 % slower on the unicycle;
+//! - one joint pass of `Dual2SVec64<NX + NU>` per stage point (1.5x slower than whole-step
+//!   AD on the pendulum), a dense second-order jet type (no faster than the tape).
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -116,6 +130,20 @@ fn derivatives(c: &mut Criterion) {
     });
     group.bench_function("recorded per point", |b| {
         b.iter(|| d.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.bench_function("step tape", |b| {
+        b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.finish();
+
+    let d = Discretized::new(
+        cart_pendulum::CartPendulum,
+        cart_pendulum::DT,
+        Integrator::Euler,
+    );
+    let mut group = c.benchmark_group("cart pendulum, Euler");
+    group.bench_function("whole-step AD", |b| {
+        b.iter(|| whole_step_ad(black_box(&d), black_box(&x), black_box(&u), black_box(&w)))
     });
     group.bench_function("step tape", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))

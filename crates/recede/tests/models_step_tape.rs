@@ -100,7 +100,10 @@ fn close<const R: usize, const C: usize>(
 ) -> Result<(), TestCaseError> {
     let err = (a - reference).amax();
     let tol = 1e-12 * reference.amax().max(f64::MIN_POSITIVE);
-    prop_assert!(err <= tol, "{what}: error {err:e} above {tol:e}\n{a}\nvs {reference}");
+    prop_assert!(
+        err <= tol,
+        "{what}: error {err:e} above {tol:e}\n{a}\nvs {reference}"
+    );
     Ok(())
 }
 
@@ -120,7 +123,13 @@ fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ:
         // The values are the plain evaluation's, bit for bit.
         let plain = d.step(&x, &u);
         for i in 0..NX {
-            prop_assert_eq!(s.f[i].to_bits(), plain[i].to_bits(), "{:?} F{}", integrator, i);
+            prop_assert_eq!(
+                s.f[i].to_bits(),
+                plain[i].to_bits(),
+                "{:?} F{}",
+                integrator,
+                i
+            );
             prop_assert!((s.f[i] - f[i]).abs() <= 1e-14 * f[i].abs().max(1.0));
         }
         close(&format!("{integrator:?} [A B]"), &jac, &jac_ref)?;

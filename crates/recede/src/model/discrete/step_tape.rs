@@ -295,9 +295,12 @@ pub(super) fn derivatives<const NX: usize, const NU: usize>(
         // Every operand precedes its node, which the sweeps rely on: true by construction,
         // unless a recorded number outlived its recording.
         let len = t.nodes.len();
-        let ordered = t.nodes.iter().enumerate().skip(n).all(|(k, node)| {
-            (node.a as usize) < k && (node.b as usize) < k
-        });
+        let ordered = t
+            .nodes
+            .iter()
+            .enumerate()
+            .skip(n)
+            .all(|(k, node)| (node.a as usize) < k && (node.b as usize) < k);
         if !ordered || ids.iter().any(|&(id, _)| id != NONE && id as usize >= len) {
             return None;
         }
