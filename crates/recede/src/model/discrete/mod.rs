@@ -1,7 +1,7 @@
 mod ops;
-mod replay;
 mod scalar_impl;
 mod sensitivity;
+mod step_tape;
 mod tape;
 
 use super::{lift, Dynamics, Scalar};
@@ -62,14 +62,13 @@ impl<M> Discretized<M> {
     /// `w`-weighted Hessian `sum_i w_i d2 F_i`, for either rule and any model.
     ///
     /// With the model's [`Dynamics::rhs_derivatives`] when it has them, for either rule.
-    /// Without them, for RK4: the right-hand side is recorded once per model (and thread)
-    /// as a program of elementary operations and replayed in `f64` at each stage point,
-    /// and its derivatives are propagated through the stages. Every replay is checked
-    /// against a plain evaluation of the model, and recorded afresh where the model takes
-    /// another branch. `None` for the Euler rule without hand-written derivatives (dual
-    /// numbers through the one evaluation are faster, measured in `benches/derivatives.rs`)
-    /// and for models with more than 32 states and controls together: the solver then
-    /// differentiates [`Discretized::step`] whole.
+    /// Without them, the whole step (the rule's stages and the model's right-hand side)
+    /// is recorded at `(x, u)` as a program of elementary operations and swept forward
+    /// (the Jacobians) and forward over reverse (the weighted Hessian); a model that
+    /// branches on its values is thus differentiated on the branch it takes at that point.
+    /// `None` for models with more than 32 states and controls together, and for a model
+    /// differentiated inside another model's right-hand side: the solver then
+    /// differentiates [`Discretized::step`] whole with dual numbers.
     pub fn step_derivatives<const NX: usize, const NU: usize>(
         &self,
         x: &[f64; NX],
@@ -97,23 +96,14 @@ impl<M> Discretized<M> {
             };
             return Some(sensitivity::rk4(&mut p, t, x, u, w));
         }
-        if NX + NU > tape::MAX_INPUTS || self.integrator == Integrator::Euler {
-            return None;
-        }
-        let mut z = [0.0; tape::MAX_INPUTS];
-        z[..NX].copy_from_slice(x);
-        z[NX..NX + NU].copy_from_slice(u);
-        let replayed = replay::with_program(&self.model, &z[..NX + NU], |p| {
-            sensitivity::rk4(p, t, x, u, w)
-        });
-        replayed.or_else(|| self.step_derivatives_recorded(x, u, w))
+        step_tape::derivatives(|x, u| self.step(x, u), x, u, w)
     }
 
-    /// [`Discretized::step_derivatives`] for a model without hand-written derivatives, with
-    /// the right-hand side recorded afresh at every stage point instead of replayed: the
-    /// fallback when the thread's program cache is in use, and the reference that tests
-    /// and benchmarks compare the replay with. `None` above 32 states and controls. For
-    /// the Euler rule too (the solver does not use it there).
+    /// [`Discretized::step_derivatives`] for a model without hand-written derivatives by the
+    /// earlier path: the right-hand side recorded at every stage point on its own, and its
+    /// derivatives propagated through the stages in `f64` matrices. The independent
+    /// reference that tests and benchmarks compare the whole-step tape with. `None` above
+    /// 32 states and controls.
     #[doc(hidden)]
     pub fn step_derivatives_recorded<const NX: usize, const NU: usize>(
         &self,
