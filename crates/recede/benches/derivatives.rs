@@ -27,8 +27,9 @@
 //! | unicycle, Euler | 121-125 ns | 160 ns | - | 162-166 ns | 33-46 ns |
 //!
 //! Against the targets: the pendulum's RK4 stage is 2.4-2.7x faster than whole-step dual
-//! numbers (target 8x), the unicycle's 1.5-1.6x slower than hand-written (target 1.5x; in
-//! a loaded run 1.49 µs against 0.94 µs, 1.59x). On the 4-operation unicycle the Euler
+//! numbers (target 8x), the unicycle's 1.5-1.6x slower than hand-written (target 1.5x). In
+//! a run of the final build at load 3: pendulum RK4 9.8 µs with dual numbers, 3.4 µs on the
+//! tape (2.9x); unicycle RK4 1.40 µs against 0.91 µs hand-written (1.53x). On the 4-operation unicycle the Euler
 //! step is 1.35x slower than dual numbers (the fixed cost of a recording dominates), on the
 //! pendulum 2.2x faster, so the Euler rule uses the tape too.
 //!
