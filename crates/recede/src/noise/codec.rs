@@ -186,18 +186,17 @@ fn parse_csv_from(
         // First every value that must be there is, and none that must not.
         for (c, (&role, field)) in roles.iter().zip(record.iter()).enumerate() {
             match role {
-                Column::Start(_) if expected > 0 => {
-                    if !field.is_empty() {
-                        return Err(error(
-                            line,
-                            Some(c),
-                            format!(
-                                "the start draw belongs on step 0's row only; leave it empty \
-                                 here, got {field:?}"
-                            ),
-                        ));
-                    }
+                Column::Start(_) if expected > 0 && !field.is_empty() => {
+                    return Err(error(
+                        line,
+                        Some(c),
+                        format!(
+                            "the start draw belongs on step 0's row only; leave it empty \
+                             here, got {field:?}"
+                        ),
+                    ));
                 }
+                Column::Start(_) if expected > 0 => {}
                 Column::Start(group) if !recorded[group as usize] => {}
                 _ if field.is_empty() => {
                     return Err(error(line, Some(c), "missing value".into()));
