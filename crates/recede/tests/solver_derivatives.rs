@@ -5,10 +5,11 @@
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
+#[path = "common/step_reference.rs"]
+mod step_reference;
 
-use nalgebra::{Const, SMatrix, U1};
-use num_dual::Dual2SVec64;
-use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar, StepDerivatives, Unicycle};
+use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar, Unicycle};
+use step_reference::{dual_reference, joint, PlainUnicycle};
 
 /// Every function a model might use, in a 3-state, 2-control right-hand side.
 #[derive(Clone, Copy)]
@@ -31,65 +32,6 @@ impl Dynamics<3, 2> for KitchenSink {
         let c = if x[0] > x[1] { c * 2.0 } else { c - x[0] };
         [a, b, c]
     }
-}
-
-/// The unicycle with only its right-hand side: a user model.
-#[derive(Clone, Copy)]
-struct PlainUnicycle;
-
-impl Dynamics<3, 2> for PlainUnicycle {
-    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
-        Unicycle.rhs(x, u)
-    }
-}
-
-/// `F`, its Jacobian `[A B]` and the Hessian of `w'F` by dual numbers through the step.
-fn dual_reference<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
-    d: &Discretized<M>,
-    x: &[f64; NX],
-    u: &[f64; NU],
-    w: &[f64; NX],
-) -> ([f64; NX], SMatrix<f64, NX, NZ>, SMatrix<f64, NZ, NZ>) {
-    type D<const N: usize> = Dual2SVec64<N>;
-    let xd: [D<NZ>; NX] = std::array::from_fn(|i| D::<NZ>::from_re(x[i]).derivative(i));
-    let ud: [D<NZ>; NU] = std::array::from_fn(|i| D::<NZ>::from_re(u[i]).derivative(NX + i));
-    let f = d.step(&xd, &ud);
-    let mut jac = SMatrix::<f64, NX, NZ>::zeros();
-    let mut lag = D::<NZ>::from_re(0.0);
-    for i in 0..NX {
-        let g: SMatrix<f64, 1, NZ> = f[i].v1.unwrap_generic(U1, Const::<NZ>);
-        jac.set_row(i, &g);
-        lag += f[i] * w[i];
-    }
-    (
-        f.map(|v| v.re),
-        jac,
-        lag.v2.unwrap_generic(Const::<NZ>, Const::<NZ>),
-    )
-}
-
-fn joint<const NX: usize, const NU: usize, const NZ: usize>(
-    s: &StepDerivatives<NX, NU>,
-) -> (SMatrix<f64, NX, NZ>, SMatrix<f64, NZ, NZ>) {
-    let mut jac = SMatrix::<f64, NX, NZ>::zeros();
-    let mut h = SMatrix::<f64, NZ, NZ>::zeros();
-    for i in 0..NX {
-        for j in 0..NX {
-            jac[(i, j)] = s.a[(i, j)];
-            h[(i, j)] = s.hxx[(i, j)];
-        }
-        for j in 0..NU {
-            jac[(i, NX + j)] = s.b[(i, j)];
-            h[(NX + j, i)] = s.hux[(j, i)];
-            h[(i, NX + j)] = s.hux[(j, i)];
-        }
-    }
-    for i in 0..NU {
-        for j in 0..NU {
-            h[(NX + i, NX + j)] = s.huu[(i, j)];
-        }
-    }
-    (jac, h)
 }
 
 /// [`check_rule`] for both rules.

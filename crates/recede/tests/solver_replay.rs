@@ -6,11 +6,13 @@
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
+#[path = "common/step_reference.rs"]
+mod step_reference;
 
 use recede::model::{
-    lift, Bicycle, Discretized, Dynamics, Integrator, Scalar, StepDerivatives, Unicycle,
-    UnicycleDynamic,
+    Bicycle, Discretized, Dynamics, Integrator, Scalar, StepDerivatives, Unicycle, UnicycleDynamic,
 };
+use step_reference::Branching;
 
 /// A model with only its right-hand side (its hand-written derivatives hidden).
 #[derive(Clone, Copy)]
@@ -125,26 +127,6 @@ fn replay_matches_hand_written_derivatives() {
             .step_derivatives(&x, &u, &w)
             .expect("replayed");
         assert!(max_diff(&own, &replayed) < 1e-13, "{integrator:?}");
-    }
-}
-
-/// Branches on its state: `|x|` by comparison, and a saturation.
-#[derive(Clone, Copy)]
-struct Branching;
-
-impl Dynamics<2, 1> for Branching {
-    fn rhs<S: Scalar>(&self, x: &[S; 2], u: &[S; 1]) -> [S; 2] {
-        let a = if x[0] > 0.0 {
-            x[0] * x[1]
-        } else {
-            -x[0] * x[0]
-        };
-        let b = if u[0] > 1.0 {
-            lift::<S>(1.0)
-        } else {
-            u[0] * u[0]
-        };
-        [a + b, x[1].sin() * x[0]]
     }
 }
 

@@ -1,0 +1,91 @@
+//! Shared by the step-derivative tests (`models_step_tape.rs`, `solver_derivatives.rs`,
+//! `solver_replay.rs`): user models without hand-written derivatives, and the independent
+//! reference, second-order dual numbers through the whole discrete step.
+
+// Each test uses a part of this module.
+#![allow(dead_code)]
+
+use nalgebra::{Const, SMatrix, U1};
+use num_dual::Dual2SVec64;
+use recede::model::{lift, Discretized, Dynamics, Scalar, StepDerivatives, Unicycle};
+
+/// The unicycle with only its right-hand side: a user model.
+#[derive(Clone, Copy)]
+pub struct PlainUnicycle;
+
+impl Dynamics<3, 2> for PlainUnicycle {
+    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
+        Unicycle.rhs(x, u)
+    }
+}
+
+/// Branches on its state and control: `|x|` by comparison, and a saturation.
+#[derive(Clone, Copy)]
+pub struct Branching;
+
+impl Dynamics<2, 1> for Branching {
+    fn rhs<S: Scalar>(&self, x: &[S; 2], u: &[S; 1]) -> [S; 2] {
+        let a = if x[0] > 0.0 {
+            x[0] * x[1]
+        } else {
+            -x[0] * x[0]
+        };
+        let b = if u[0] > 1.0 {
+            lift::<S>(1.0)
+        } else {
+            u[0] * u[0]
+        };
+        [a + b, x[1].sin() * x[0]]
+    }
+}
+
+/// `F`, its Jacobian `[A B]` and the Hessian of `w'F` over `(x, u)` by dual numbers through
+/// the step.
+pub fn dual_reference<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
+    d: &Discretized<M>,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    w: &[f64; NX],
+) -> ([f64; NX], SMatrix<f64, NX, NZ>, SMatrix<f64, NZ, NZ>) {
+    type D<const N: usize> = Dual2SVec64<N>;
+    let xd: [D<NZ>; NX] = std::array::from_fn(|i| D::<NZ>::from_re(x[i]).derivative(i));
+    let ud: [D<NZ>; NU] = std::array::from_fn(|i| D::<NZ>::from_re(u[i]).derivative(NX + i));
+    let f = d.step(&xd, &ud);
+    let mut jac = SMatrix::<f64, NX, NZ>::zeros();
+    let mut lag = D::<NZ>::from_re(0.0);
+    for i in 0..NX {
+        let g: SMatrix<f64, 1, NZ> = f[i].v1.unwrap_generic(U1, Const::<NZ>);
+        jac.set_row(i, &g);
+        lag += f[i] * w[i];
+    }
+    (
+        f.map(|v| v.re),
+        jac,
+        lag.v2.unwrap_generic(Const::<NZ>, Const::<NZ>),
+    )
+}
+
+/// `[A B]` and the joint Hessian over `(x, u)` assembled from the blocks.
+pub fn joint<const NX: usize, const NU: usize, const NZ: usize>(
+    s: &StepDerivatives<NX, NU>,
+) -> (SMatrix<f64, NX, NZ>, SMatrix<f64, NZ, NZ>) {
+    let mut jac = SMatrix::<f64, NX, NZ>::zeros();
+    let mut h = SMatrix::<f64, NZ, NZ>::zeros();
+    for i in 0..NX {
+        for j in 0..NX {
+            jac[(i, j)] = s.a[(i, j)];
+            h[(i, j)] = s.hxx[(i, j)];
+        }
+        for j in 0..NU {
+            jac[(i, NX + j)] = s.b[(i, j)];
+            h[(NX + j, i)] = s.hux[(j, i)];
+            h[(i, NX + j)] = s.hux[(j, i)];
+        }
+    }
+    for i in 0..NU {
+        for j in 0..NU {
+            h[(NX + i, NX + j)] = s.huu[(i, j)];
+        }
+    }
+    (jac, h)
+}
