@@ -50,6 +50,11 @@ pub(crate) struct StageWork<const NX: usize, const NU: usize> {
     pub pv: SVector<f64, NX>,
     pub gain: SMatrix<f64, NU, NX>,
     pub kf: SVector<f64, NU>,
+    /// The reduced control Hessian's Cholesky factor `L` and `Y = L^-1 S`, kept so that a
+    /// second right-hand side costs a vector sweep ([`backward_vector`]), not a
+    /// refactorisation.
+    pub chol: SMatrix<f64, NU, NU>,
+    pub y: SMatrix<f64, NU, NX>,
     // The step: primal, the new costate, bound-multiplier steps.
     pub dx: SVector<f64, NX>,
     pub du: SVector<f64, NU>,
@@ -96,6 +101,8 @@ impl<const NX: usize, const NU: usize> Default for StageWork<NX, NU> {
             pv: SVector::zeros(),
             gain: SMatrix::zeros(),
             kf: SVector::zeros(),
+            chol: SMatrix::zeros(),
+            y: SMatrix::zeros(),
             dx: SVector::zeros(),
             du: SVector::zeros(),
             lam_new: SVector::zeros(),
@@ -168,6 +175,8 @@ pub(crate) fn backward<const NX: usize, const NU: usize>(
         pv = st.qv + st.a.tr_mul(&e) - y.tr_mul(&yv);
         st.gain = gain;
         st.kf = kf;
+        st.chol = l;
+        st.y = y;
         st.p = p;
         st.pv = pv;
     }
@@ -175,6 +184,30 @@ pub(crate) fn backward<const NX: usize, const NU: usize>(
         return false;
     }
     p.iter().all(|v| v.is_finite()) && pv.iter().all(|v| v.is_finite())
+}
+
+/// The vector part of [`backward`] for new gradients `qv`, `rv` (defects unchanged), with
+/// the factors of the last successful [`backward`]: the feedforwards `kf` and cost-to-go
+/// gradients `pv` of the same Newton matrix with another right-hand side.
+pub(crate) fn backward_vector<const NX: usize, const NU: usize>(
+    stages: &mut [StageWork<NX, NU>],
+    n: usize,
+) -> bool {
+    let mut pv = stages[n].qv;
+    stages[n].pv = pv;
+    for k in (0..n).rev() {
+        let p = stages[k + 1].p;
+        let st = &mut stages[k];
+        let e = pv + p * st.c;
+        let mut yv = st.rv + st.b.tr_mul(&e);
+        lower_solve(&st.chol, &mut yv);
+        let mut kf = -yv;
+        upper_solve(&st.chol, &mut kf);
+        pv = st.qv + st.a.tr_mul(&e) - st.y.tr_mul(&yv);
+        st.kf = kf;
+        st.pv = pv;
+    }
+    pv.iter().all(|v| v.is_finite())
 }
 
 /// The lower Cholesky factor of a small symmetric matrix (its lower triangle is read), or
