@@ -38,5 +38,5 @@ mod status;
 
 pub use ipm::Solver;
 pub use iterate::Iterate;
-pub use settings::{HessianMode, SettingsError, SolverSettings};
+pub use settings::{BarrierStrategy, HessianMode, SettingsError, SolverSettings};
 pub use status::{KktResiduals, SolveInfo, SolveStatus};

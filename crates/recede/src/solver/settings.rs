@@ -16,6 +16,23 @@ pub enum HessianMode {
     GaussNewton,
 }
 
+/// How the barrier parameter `mu` moves between iterations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BarrierStrategy {
+    /// Fiacco-McCormick: `mu` stays until its barrier subproblem is solved (to 10 `mu`),
+    /// then drops to `max(mu_min, min(0.2 mu, mu^1.5))`.
+    #[default]
+    Monotone,
+    /// Mehrotra's probing rule (IPOPT's `mu_strategy adaptive`, `mu_oracle probing`): each
+    /// iteration first solves the Newton system for `mu = 0` (the affine step), and takes
+    /// `mu = sigma * average complementarity` with `sigma = (affine complementarity /
+    /// average)^3`; the step for that `mu` reuses the factorisation. While the KKT error
+    /// does not fall by a margin against the worst of its last four values, the solver
+    /// switches to the monotone rule from `0.8 *` the average complementarity until that
+    /// barrier subproblem is solved. `mu` never rises above its starting value.
+    Adaptive,
+}
+
 /// Solver settings. Build with [`SolverSettings::default`] and adjust fields; the solver
 /// validates them in [`crate::solver::Solver::new`].
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +81,12 @@ pub struct SolverSettings {
     /// N = 300 takes 29 iterations with the fallback and 80 without, the pendulum
     /// swing-up 23 and 26. Warm starts keep the regularised exact Hessian. Default `true`.
     pub cost_hessian_fallback: bool,
+    /// Barrier update of a cold start. Default [`BarrierStrategy::Monotone`].
+    pub barrier: BarrierStrategy,
+    /// Barrier update of a warm start. Default [`BarrierStrategy::Adaptive`]: in the
+    /// built-in seed, `dynamic`, `car` and `landmarks` loops it cuts the mean warm MPC
+    /// iterations by 0.1-0.5 and the MHE ones by 0.3-1.0 against the monotone rule.
+    pub warm_barrier: BarrierStrategy,
 }
 
 impl Default for SolverSettings {
@@ -82,6 +105,8 @@ impl Default for SolverSettings {
             path_penalty: 1e4,
             verbose: false,
             cost_hessian_fallback: true,
+            barrier: BarrierStrategy::Monotone,
+            warm_barrier: BarrierStrategy::Adaptive,
         }
     }
 }

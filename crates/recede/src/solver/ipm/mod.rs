@@ -6,6 +6,7 @@
 //! factorisation, dual steps) and `merit` (barrier objective, trial points, accepted
 //! step); this file holds the workspace and the main loop.
 
+mod adaptive;
 mod bounds;
 mod evaluate;
 mod kkt;
@@ -18,11 +19,13 @@ use super::derivatives::{
     constraint_jacobians, second_order, second_order_x, stage_first_order, stage_second_order,
     ConstraintLagrangian, StageCost, StageDerivatives, TerminalCost, TerminalLagrangian,
 };
-use super::riccati::{backward, forward, StageWork};
+use super::riccati::{backward, backward_vector, forward, StageWork};
 use super::{
-    HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus, SolverSettings,
+    BarrierStrategy, HessianMode, Iterate, KktResiduals, SettingsError, SolveInfo, SolveStatus,
+    SolverSettings,
 };
 use crate::ocp::{CostDerivatives, Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
+use adaptive::Adaptive;
 use nalgebra::{SMatrix, SVector};
 use observer::IterationRecord;
 use start::Begin;
@@ -229,6 +232,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let fallback = settings.cost_hessian_fallback && !warm;
         let mu_min = settings.tolerance / 10.0;
         let mut mu = begin.mu;
+        let strategy = if warm {
+            settings.warm_barrier
+        } else {
+            settings.barrier
+        };
+        let mut adaptive = (strategy == BarrierStrategy::Adaptive).then(Adaptive::new);
         let mut primal_scale = self.primal_norm(n);
         let mut limits = FilterLimits {
             theta_max: f64::NAN,
@@ -251,11 +260,19 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             if let Some(status) = finished(&settings, error, iteration, start) {
                 break status;
             }
-            mu = self.update_barrier(&res, mu, mu_min);
-            let tau = 0.99_f64.max(1.0 - mu);
-            let Some(delta) = self.newton_step(n, mu, free, fallback, info) else {
+            let step = match adaptive.as_mut() {
+                Some(state) => self.adaptive_step(state, &res, mu, mu_min, n, free, fallback, info),
+                None => {
+                    mu = self.update_barrier(&res, mu, mu_min);
+                    self.newton_step(n, mu, free, fallback, info)
+                        .map(|delta| (mu, delta))
+                }
+            };
+            let Some((next, delta)) = step else {
                 break SolveStatus::Stalled;
             };
+            mu = next;
+            let tau = 0.99_f64.max(1.0 - mu);
             let dirs = self.directions(n, mu, tau);
             let step = self.line_search(problem, n, mu, &dirs, &mut limits, info);
             let tiny = dirs.step_norm * step.alpha <= 1e-15 * primal_scale.max(1.0);

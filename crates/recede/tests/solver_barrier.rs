@@ -1,0 +1,86 @@
+//! The adaptive (Mehrotra probing) barrier against the monotone one: the same IPOPT optimum
+//! of the cold seed MPC (N = 300, reference case `seed_mpc_n300`) and of the pendulum
+//! swing-up, and the iteration counts of both strategies side by side.
+
+#[path = "../examples/support/cart_pendulum.rs"]
+mod cart_pendulum;
+
+use recede::model::{Discretized, Integrator, Unicycle};
+use recede::ocp::{Bounds, Ocp, TrackingOcp};
+use recede::solver::{BarrierStrategy, SolveInfo, SolveStatus, Solver, SolverSettings};
+
+/// The seed MPC (reference case `seed_mpc_n300`: IPOPT objective 2185.970904921463).
+fn seed_mpc(n: usize) -> TrackingOcp<Discretized<Unicycle>, 3, 2> {
+    let model = Discretized::new(Unicycle, 0.1, Integrator::Euler);
+    let mut ocp = TrackingOcp::new(
+        model,
+        n,
+        [3.5, 3.5, 0.0],
+        [0.0, 0.0],
+        [1.0, 5.0, 0.5],
+        [0.05, 0.05],
+    );
+    ocp.state_bounds = Bounds::new([-4.0, -4.0, f64::NEG_INFINITY], [4.0, 4.0, f64::INFINITY]);
+    let w = std::f64::consts::FRAC_PI_4;
+    ocp.control_bounds = Bounds::new([-0.6, -w], [0.6, w]);
+    ocp
+}
+
+fn cold<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
+    ocp: &P,
+    x: [f64; NX],
+    barrier: BarrierStrategy,
+) -> SolveInfo {
+    let settings = SolverSettings {
+        barrier,
+        ..SolverSettings::default()
+    };
+    let mut solver = Solver::<NX, NU>::new(ocp.horizon(), 0, settings).expect("settings");
+    solver.initialize_constant(ocp, x, [0.0; NU]);
+    solver.solve(ocp)
+}
+
+#[test]
+fn the_adaptive_barrier_reaches_the_ipopt_optimum_of_the_cold_n300_seed_mpc() {
+    let ocp = seed_mpc(300);
+    let monotone = cold(&ocp, [0.0; 3], BarrierStrategy::Monotone);
+    let adaptive = cold(&ocp, [0.0; 3], BarrierStrategy::Adaptive);
+    eprintln!(
+        "N = 300: monotone {} iterations, adaptive {}",
+        monotone.iterations, adaptive.iterations
+    );
+    assert_eq!(monotone.status, SolveStatus::Converged, "{monotone:?}");
+    assert_eq!(adaptive.status, SolveStatus::Converged, "{adaptive:?}");
+    let ipopt = 2185.970904921463;
+    for info in [&monotone, &adaptive] {
+        assert!(
+            (info.objective - ipopt).abs() < 1e-7 * ipopt,
+            "{}",
+            info.objective
+        );
+    }
+}
+
+#[test]
+fn both_barriers_agree_on_shorter_horizons_and_the_pendulum() {
+    for n in [10, 30, 100] {
+        let ocp = seed_mpc(n);
+        let monotone = cold(&ocp, [0.0; 3], BarrierStrategy::Monotone);
+        let adaptive = cold(&ocp, [0.0; 3], BarrierStrategy::Adaptive);
+        eprintln!(
+            "N = {n}: monotone {} iterations, adaptive {}",
+            monotone.iterations, adaptive.iterations
+        );
+        assert!(monotone.status.is_converged() && adaptive.status.is_converged());
+        assert!((monotone.objective - adaptive.objective).abs() < 1e-8 * monotone.objective);
+    }
+    let ocp = cart_pendulum::swing_up();
+    let monotone = cold(&ocp, cart_pendulum::X0, BarrierStrategy::Monotone);
+    let adaptive = cold(&ocp, cart_pendulum::X0, BarrierStrategy::Adaptive);
+    eprintln!(
+        "pendulum: monotone {} iterations, adaptive {}",
+        monotone.iterations, adaptive.iterations
+    );
+    assert!(monotone.status.is_converged() && adaptive.status.is_converged());
+    assert!((monotone.objective - adaptive.objective).abs() < 1e-9 * monotone.objective);
+}
