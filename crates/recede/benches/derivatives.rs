@@ -132,10 +132,7 @@ fn derivatives(c: &mut Criterion) {
     group.bench_function("recorded per point", |b| {
         b.iter(|| d.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
     });
-    group.bench_function("whole-step tape", |b| {
-        b.iter(|| d.step_derivatives_whole_step(black_box(&x), black_box(&u), black_box(&w)))
-    });
-    group.bench_function("stage tapes", |b| {
+    group.bench_function("step tape", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
     });
     group.finish();
@@ -149,10 +146,7 @@ fn derivatives(c: &mut Criterion) {
     group.bench_function("whole-step AD", |b| {
         b.iter(|| whole_step_ad(black_box(&d), black_box(&x), black_box(&u), black_box(&w)))
     });
-    group.bench_function("whole-step tape", |b| {
-        b.iter(|| d.step_derivatives_whole_step(black_box(&x), black_box(&u), black_box(&w)))
-    });
-    group.bench_function("stage tapes", |b| {
+    group.bench_function("step tape", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
     });
     group.finish();
@@ -175,12 +169,7 @@ fn derivatives(c: &mut Criterion) {
         group.bench_function("recorded per point", |b| {
             b.iter(|| plain.step_derivatives_recorded(black_box(&x), black_box(&u), black_box(&w)))
         });
-        group.bench_function("whole-step tape", |b| {
-            b.iter(|| {
-                plain.step_derivatives_whole_step(black_box(&x), black_box(&u), black_box(&w))
-            })
-        });
-        group.bench_function("stage tapes", |b| {
+        group.bench_function("step tape", |b| {
             b.iter(|| plain.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
         });
         group.bench_function("hand-written", |b| {

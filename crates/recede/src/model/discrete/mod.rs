@@ -1,7 +1,6 @@
 mod ops;
 mod scalar_impl;
 mod sensitivity;
-mod stages;
 mod step_tape;
 mod tape;
 
@@ -97,28 +96,6 @@ impl<M> Discretized<M> {
             };
             return Some(sensitivity::rk4(&mut p, t, x, u, w));
         }
-        stages::derivatives(
-            |x, u| self.model.rhs(x, u),
-            self.integrator,
-            self.dt,
-            x,
-            u,
-            w,
-        )
-    }
-
-    /// The whole step recorded on one tape and swept (the path before the stage tapes), kept
-    /// for the benchmark's side-by-side comparison.
-    #[doc(hidden)]
-    pub fn step_derivatives_whole_step<const NX: usize, const NU: usize>(
-        &self,
-        x: &[f64; NX],
-        u: &[f64; NU],
-        w: &[f64; NX],
-    ) -> Option<StepDerivatives<NX, NU>>
-    where
-        M: Dynamics<NX, NU>,
-    {
         step_tape::derivatives(|x, u| self.step(x, u), x, u, w)
     }
 

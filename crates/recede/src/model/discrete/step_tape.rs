@@ -36,17 +36,17 @@ use std::ops::{
 pub(super) const MAX_INPUTS: usize = 32;
 
 /// No node: a constant.
-pub(super) const NONE: u32 = u32::MAX;
+const NONE: u32 = u32::MAX;
 
 /// One recorded operation `v = phi(a, b)` (a function of one node has `b = a`, `cb = 0`)
 /// with its partials: `ca = phi_a`, `cb = phi_b`, `h = [phi_aa, phi_ab, phi_bb]`.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Node {
-    pub(super) a: u32,
-    pub(super) b: u32,
-    pub(super) ca: f64,
-    pub(super) cb: f64,
-    pub(super) h: [f64; 3],
+struct Node {
+    a: u32,
+    b: u32,
+    ca: f64,
+    cb: f64,
+    h: [f64; 3],
 }
 
 /// An input's place on the tape (never swept).
@@ -60,13 +60,13 @@ const INPUT: Node = Node {
 
 /// The record of one evaluation and the sweeps' scratch space (one per thread, reused,
 /// so that a solve allocates nothing once the buffers have grown to the model's size).
-pub(super) struct Tape {
-    pub(super) nodes: Vec<Node>,
+struct Tape {
+    nodes: Vec<Node>,
     /// `N` lanes per node.
-    pub(super) tangents: Vec<f64>,
-    pub(super) adjoints: Vec<f64>,
+    tangents: Vec<f64>,
+    adjoints: Vec<f64>,
     /// The adjoints' tangents; the input nodes' rows end as the Hessian's rows.
-    pub(super) dadj: Vec<f64>,
+    dadj: Vec<f64>,
     /// The bits of the last argument of a sine or cosine and its sine and cosine, so that
     /// `x.sin()` and `x.cos()` of one value evaluate `sin_cos` once.
     trig: (u64, f64, f64),
@@ -90,10 +90,9 @@ thread_local! {
 
 /// Runs `f` on the thread's tape.
 #[inline(always)]
-pub(super) fn with_tape<R>(f: impl FnOnce(&mut Tape) -> R) -> R {
-    // SAFETY: every caller's `f` is this module's or `stages`' own code, which runs no model
-    // code and does not re-enter `with_tape`, so no other reference to the tape is live
-    // meanwhile.
+fn with_tape<R>(f: impl FnOnce(&mut Tape) -> R) -> R {
+    // SAFETY: every caller's `f` is this module's own code, which runs no model code and
+    // does not re-enter `with_tape`, so no other reference to the tape is live meanwhile.
     TAPE.with(|t| f(unsafe { &mut *t.get() }))
 }
 
@@ -101,9 +100,9 @@ pub(super) fn with_tape<R>(f: impl FnOnce(&mut Tape) -> R) -> R {
 /// node it is an affine function of, `v = c node + constant`.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Rec {
-    pub(super) v: f64,
-    pub(super) id: u32,
-    pub(super) c: f64,
+    v: f64,
+    id: u32,
+    c: f64,
 }
 
 impl Rec {
@@ -239,57 +238,6 @@ impl Rec {
 }
 
 scalar_impls!([][Rec]);
-
-/// The thread's tape held for one sequence of recordings (see [`begin`]); released when
-/// dropped, however the model's evaluations end (a panic included).
-pub(super) struct Session(());
-
-impl Drop for Session {
-    fn drop(&mut self) {
-        with_tape(|t| t.busy = false);
-    }
-}
-
-/// Clears the thread's tape and holds it for recordings with [`record_point`]; `None` when
-/// it is in use (a model differentiating another inside its right-hand side).
-pub(super) fn begin() -> Option<Session> {
-    with_tape(|t| {
-        if t.busy {
-            return None;
-        }
-        t.busy = true;
-        t.nodes.clear();
-        t.trig = (u64::MAX, 0.0, 0.0);
-        Some(Session(()))
-    })
-}
-
-/// Records `f` at `(x, u)` after the tape's current nodes: its `NX + NU` input nodes first
-/// (from the returned start on), then its operations. Returns the start and the outputs.
-#[inline]
-pub(super) fn record_point<const NX: usize, const NU: usize>(
-    _session: &Session,
-    f: impl FnOnce(&[Rec; NX], &[Rec; NU]) -> [Rec; NX],
-    x: &[f64; NX],
-    u: &[f64; NU],
-) -> (usize, [Rec; NX]) {
-    let start = with_tape(|t| {
-        let start = t.nodes.len();
-        t.nodes.extend(std::iter::repeat_n(INPUT, NX + NU));
-        start
-    });
-    let xs: [Rec; NX] = std::array::from_fn(|i| Rec {
-        v: x[i],
-        id: (start + i) as u32,
-        c: 1.0,
-    });
-    let us: [Rec; NU] = std::array::from_fn(|i| Rec {
-        v: u[i],
-        id: (start + NX + i) as u32,
-        c: 1.0,
-    });
-    (start, f(&xs, &us))
-}
 
 /// The derivatives of `step` (the discrete map, evaluated with the recording number) at
 /// `(x, u)`: value, Jacobians and the `w`-weighted Hessian. `None` above
