@@ -1,8 +1,10 @@
 //! The step derivatives of models without hand-written derivatives (the whole discrete step
 //! recorded on the operation tape and swept) against second-order dual numbers through the
 //! whole step, at random points, for both rules: the cart pendulum, the unicycle stripped
-//! of its own derivatives, and a model that branches on its inputs (so that a point on one
-//! branch follows a point on the other).
+//! of its own derivatives, a model that branches on its inputs (so that a point on one
+//! branch follows a point on the other), one whose outputs are a constant or affine in one
+//! input (no node of their own) with inputs that nothing reads, and a linear one (no
+//! operation at all on its inputs).
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -11,7 +13,7 @@ mod step_reference;
 
 use nalgebra::SMatrix;
 use proptest::prelude::*;
-use recede::model::{Discretized, Dynamics, Integrator};
+use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar};
 use step_reference::{dual_reference, joint, Branching, PlainUnicycle};
 
 /// Every entry within `1e-12` of the reference, relative to the reference's largest entry.
@@ -60,6 +62,27 @@ fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ:
     Ok(())
 }
 
+/// Outputs that record no operation (a constant, an input, an affine map of an input) next
+/// to a product, with two inputs (`x1`, `u0`) that no operation reads.
+#[derive(Clone, Copy)]
+struct Sparse;
+
+impl Dynamics<3, 2> for Sparse {
+    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
+        [lift::<S>(2.0), x[0] * (-3.0) + 1.0, x[2] * u[1] * x[0]]
+    }
+}
+
+/// Linear: no operation reads an input (every output is affine in one).
+#[derive(Clone, Copy)]
+struct Linear;
+
+impl Dynamics<2, 1> for Linear {
+    fn rhs<S: Scalar>(&self, x: &[S; 2], u: &[S; 1]) -> [S; 2] {
+        [x[1], u[0] * 0.5 - 1.0]
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
@@ -100,5 +123,15 @@ proptest! {
         // The opposite point first, so that the tape last held the other branch.
         agree::<_, 2, 1, 3>(Branching, 0.1, [-x[0], x[1]], [2.0 - u], w)?;
         agree::<_, 2, 1, 3>(Branching, 0.1, x, [u], w)?;
+    }
+
+    #[test]
+    fn outputs_without_operations_and_unread_inputs_match_dual_numbers(
+        x in proptest::array::uniform3(-3.0..3.0f64),
+        u in proptest::array::uniform2(-3.0..3.0f64),
+        w in proptest::array::uniform3(-5.0..5.0f64),
+    ) {
+        agree::<_, 3, 2, 5>(Sparse, 0.1, x, u, w)?;
+        agree::<_, 2, 1, 3>(Linear, 0.1, [x[0], x[1]], [u[0]], [w[0], w[1]])?;
     }
 }
