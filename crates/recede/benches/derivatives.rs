@@ -40,6 +40,21 @@
 //! `phi_a`, `phi_b` and three second partials over `NX + NU` lanes (padded to pairs).
 //!
 //! Measured alternatives, not kept:
+//! - stage tapes (2026-12-21, acados-ERK style): the right-hand side recorded on the compact
+//!   tape once per stage point, each recording swept over its *live* inputs only (those an
+//!   operation reads: 3 of 5 on the pendulum, 2 of 5 on the unicycle; not padded to pairs),
+//!   the stages chained in
+//!   `f64` (`S_{i+1} = [I 0] + a_i dt J_i S_i`, adjoints back through the stages, the
+//!   Hessian as `sum_i S_i' (mu_i' f'') S_i`). Exact (the property tests passed), but not
+//!   faster: in one run at load 3 (medians, same binary) pendulum RK4 3.17 µs against 3.21 µs
+//!   for the step tape and 11.2 µs for dual numbers, pendulum Euler 847 ns against 780 ns,
+//!   unicycle RK4 1.18 µs against 845 ns (hand-written 528 ns), unicycle Euler 322 ns against
+//!   268 ns. perf on the pendulum (shares of the samples): the two sweeps 33 %, the lane
+//!   analysis, the per-stage Jacobian and Hessian products and the driver (recording setup,
+//!   chaining, copies) 35 %, the model's evaluation and `sin_cos` 17 %: the fewer lanes and
+//!   the stages' linear combinations without nodes save what four recordings and the
+//!   chaining in `f64` cost again (the code is in the history, commit "experiment: stage
+//!   tapes");
 //! - the replayed program (the right-hand side recorded once per model and thread,
 //!   replayed at each stage point, checked against a plain evaluation, propagated through
 //!   the stages): above;
