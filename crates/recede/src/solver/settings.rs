@@ -83,9 +83,9 @@ pub struct SolverSettings {
     pub cost_hessian_fallback: bool,
     /// Barrier update of a cold start. Default [`BarrierStrategy::Monotone`].
     pub barrier: BarrierStrategy,
-    /// Barrier update of a warm start. Default [`BarrierStrategy::Monotone`];
-    /// [`BarrierStrategy::Adaptive`] cuts the mean warm MPC iterations of the built-in seed,
-    /// `dynamic`, `car` and `landmarks` loops by 0.1-0.5 and the MHE ones by 0.3-1.0.
+    /// Barrier update of a warm start. Default [`BarrierStrategy::Adaptive`]: in the
+    /// built-in seed, `dynamic`, `car` and `landmarks` loops it cuts the mean warm MPC
+    /// iterations by 0.1-0.5 and the MHE ones by 0.3-1.0 against the monotone rule.
     pub warm_barrier: BarrierStrategy,
 }
 
@@ -106,7 +106,7 @@ impl Default for SolverSettings {
             verbose: false,
             cost_hessian_fallback: true,
             barrier: BarrierStrategy::Monotone,
-            warm_barrier: BarrierStrategy::Monotone,
+            warm_barrier: BarrierStrategy::Adaptive,
         }
     }
 }
