@@ -49,7 +49,9 @@
 //!   faster: in one run at load 3 (medians, same binary) pendulum RK4 3.17 µs against 3.21 µs
 //!   for the step tape and 11.2 µs for dual numbers, pendulum Euler 847 ns against 780 ns,
 //!   unicycle RK4 1.18 µs against 845 ns (hand-written 528 ns), unicycle Euler 322 ns against
-//!   268 ns. perf on the pendulum (shares of the samples): the two sweeps 33 %, the lane
+//!   268 ns; two more runs (load 2) gave pendulum RK4 2.60 and 3.09 µs against 3.02 and
+//!   2.21 µs, unicycle RK4 1.29 µs against 1.10 µs, the Euler steps 5-10 % faster: no
+//!   consistent gain. perf on the pendulum (shares of the samples): the two sweeps 33 %, the lane
 //!   analysis, the per-stage Jacobian and Hessian products and the driver (recording setup,
 //!   chaining, copies) 35 %, the model's evaluation and `sin_cos` 17 %: the fewer lanes and
 //!   the stages' linear combinations without nodes save what four recordings and the
