@@ -84,3 +84,39 @@ fn both_barriers_agree_on_shorter_horizons_and_the_pendulum() {
     assert!(monotone.status.is_converged() && adaptive.status.is_converged());
     assert!((monotone.objective - adaptive.objective).abs() < 1e-9 * monotone.objective);
 }
+
+/// A warm solve after the first state moved (the closed loop's situation), with the given
+/// warm barrier rule: its objective and the iteration count.
+fn warm_after_a_move(warm_barrier: BarrierStrategy) -> (SolveInfo, f64) {
+    let mut ocp = seed_mpc(30);
+    let settings = SolverSettings {
+        warm_barrier,
+        ..SolverSettings::default()
+    };
+    let mut solver = Solver::<3, 2>::new(ocp.horizon(), 0, settings).expect("settings");
+    solver.initialize_constant(&ocp, [0.0; 3], [0.0; 2]);
+    assert_eq!(solver.solve(&ocp).status, SolveStatus::Converged);
+    ocp.initial_state = [0.05, -0.03, 0.1];
+    let warm = solver.solve(&ocp);
+    let reference = cold(&ocp, [0.0; 3], BarrierStrategy::Monotone);
+    assert_eq!(reference.status, SolveStatus::Converged);
+    (warm, reference.objective)
+}
+
+#[test]
+fn warm_solves_reach_the_cold_optimum_with_either_warm_barrier() {
+    for strategy in [BarrierStrategy::Monotone, BarrierStrategy::Adaptive] {
+        let (warm, cold_objective) = warm_after_a_move(strategy);
+        assert_eq!(
+            warm.status,
+            SolveStatus::Converged,
+            "{strategy:?}: {warm:?}"
+        );
+        assert!(
+            (warm.objective - cold_objective).abs() < 1e-8 * cold_objective,
+            "{strategy:?}: warm {} against cold {cold_objective}",
+            warm.objective
+        );
+        println!("{strategy:?}: warm solve in {} iterations", warm.iterations);
+    }
+}

@@ -83,9 +83,11 @@ pub struct SolverSettings {
     pub cost_hessian_fallback: bool,
     /// Barrier update of a cold start. Default [`BarrierStrategy::Monotone`].
     pub barrier: BarrierStrategy,
-    /// Barrier update of a warm start. Default [`BarrierStrategy::Adaptive`]: in the
-    /// built-in seed, `dynamic`, `car` and `landmarks` loops it cuts the mean warm MPC
-    /// iterations by 0.1-0.5 and the MHE ones by 0.3-1.0 against the monotone rule.
+    /// Barrier update of a warm start. Default [`BarrierStrategy::Monotone`]:
+    /// [`BarrierStrategy::Adaptive`] cuts the mean warm MPC iterations of the built-in seed,
+    /// `dynamic`, `car` and `landmarks` loops by 0.1-0.5 and the MHE ones by 0.3-1.0, but
+    /// its second (affine) solve per iteration costs more than those iterations save: the
+    /// seed run takes 23 % more instructions with it.
     pub warm_barrier: BarrierStrategy,
 }
 
@@ -106,7 +108,7 @@ impl Default for SolverSettings {
             verbose: false,
             cost_hessian_fallback: true,
             barrier: BarrierStrategy::Monotone,
-            warm_barrier: BarrierStrategy::Adaptive,
+            warm_barrier: BarrierStrategy::Monotone,
         }
     }
 }
