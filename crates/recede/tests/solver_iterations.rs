@@ -4,27 +4,12 @@
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
+#[path = "common/seed_mpc.rs"]
+mod seed_mpc;
 
-use recede::model::{Discretized, Integrator, Unicycle};
-use recede::ocp::{Bounds, Ocp, TrackingOcp};
+use recede::ocp::Ocp;
 use recede::solver::{SolveInfo, SolveStatus, Solver, SolverSettings};
-
-/// The seed MPC (reference case `seed_mpc_n300`: IPOPT objective 2185.970904921463).
-fn seed_mpc(n: usize) -> TrackingOcp<Discretized<Unicycle>, 3, 2> {
-    let model = Discretized::new(Unicycle, 0.1, Integrator::Euler);
-    let mut ocp = TrackingOcp::new(
-        model,
-        n,
-        [3.5, 3.5, 0.0],
-        [0.0, 0.0],
-        [1.0, 5.0, 0.5],
-        [0.05, 0.05],
-    );
-    ocp.state_bounds = Bounds::new([-4.0, -4.0, f64::NEG_INFINITY], [4.0, 4.0, f64::INFINITY]);
-    let w = std::f64::consts::FRAC_PI_4;
-    ocp.control_bounds = Bounds::new([-0.6, -w], [0.6, w]);
-    ocp
-}
+use seed_mpc::seed_mpc;
 
 fn cold<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(
     ocp: &P,
