@@ -1,7 +1,7 @@
 //! The acados getting-started problem with recede: swing up the pendulum on a cart.
 //!
 //! ```sh
-//! cargo run --release -p recede --example pendulum [-- --json]
+//! cargo run --release -p recede --example pendulum [-- --json] [--gauss-newton]
 //! ```
 //!
 //! N = 20, Tf = 1 s, one RK4 step per interval, |F| <= 80, x0 = [0, pi, 0, 0], cost
@@ -12,6 +12,9 @@
 //! - closed loop: 100 steps of 50 ms, each a warm-started solve from the simulated state
 //!   (the same RK4 model), the first control applied.
 //!
+//! `--gauss-newton` drops the curvature of the dynamics from the Hessian (the choice of
+//! acados' getting-started solver): cheaper iterations, more of them.
+//!
 //! `--json` prints `{"cold": {"objective", "iterations", "median_us"}, "closed_loop":
 //! {"steps", "median_us", "max_us", "upright"}}`.
 
@@ -20,7 +23,7 @@ mod support {
 }
 
 use recede::ocp::Ocp;
-use recede::solver::{Solver, SolverSettings};
+use recede::solver::{HessianMode, Solver, SolverSettings};
 use support::cart_pendulum::{swing_up, X0};
 
 /// Closed-loop steps (5 s).
@@ -32,8 +35,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn settings() -> SolverSettings {
+    let gn = std::env::args().any(|a| a == "--gauss-newton");
     SolverSettings {
         tolerance: 1e-8,
+        hessian: if gn {
+            HessianMode::GaussNewton
+        } else {
+            HessianMode::Exact
+        },
         ..SolverSettings::default()
     }
 }
