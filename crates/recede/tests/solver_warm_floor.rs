@@ -7,6 +7,11 @@
 //! step, and the solve stalled at a stationarity error of 1e-5 after 22 iterations (the
 //! estimator then retried cold, 14 more). Every warm MHE solve of the loop must now
 //! converge on its own, in a handful of iterations.
+//!
+//! The preset's MHE has since left its controls unbounded (the applied control is the
+//! command plus actuator noise, which leaves the MPC's box), so this test puts the MPC's
+//! control bounds back on it: the loop is then the one described above, with the same
+//! start and noise, and the near-active bound is still exercised.
 
 #[path = "common/replay.rs"]
 #[allow(dead_code)]
@@ -24,6 +29,8 @@ fn the_dynamic_presets_warm_mhe_converges_at_the_barrier_floor() {
     let reference: LoopReference = read_json(&path);
     let mut scenario = Scenario::builtin("dynamic").unwrap();
     scenario.start = reference.start.clone();
+    scenario.estimator.control_lower = scenario.mpc.control_lower.clone();
+    scenario.estimator.control_upper = scenario.mpc.control_upper.clone();
     let settings = tight_settings();
     let channels = build(&scenario, &settings).unwrap().noise_channels();
     let noise_path = data_dir().join("presets").join(&reference.noise_file);
