@@ -36,7 +36,7 @@ mod riccati;
 mod settings;
 mod status;
 
-pub use ipm::Solver;
+pub use ipm::{RealTimeStep, Solver};
 pub use iterate::Iterate;
 pub use settings::{BarrierStrategy, HessianMode, SettingsError, SolverSettings};
 pub use status::{KktResiduals, SolveInfo, SolveStatus};

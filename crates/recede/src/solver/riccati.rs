@@ -270,7 +270,7 @@ pub(crate) fn forward<const NX: usize, const NU: usize>(
     n: usize,
     free_initial_state: bool,
 ) {
-    let mut dx = if free_initial_state {
+    let dx = if free_initial_state {
         match stages[0].p.cholesky() {
             Some(chol) => -chol.solve(&stages[0].pv),
             None => SVector::zeros(),
@@ -278,6 +278,19 @@ pub(crate) fn forward<const NX: usize, const NU: usize>(
     } else {
         SVector::zeros()
     };
+    forward_from(stages, n, dx);
+}
+
+/// The rollout of [`forward`] from a given first-state step `dx0`: with a fixed first
+/// state that a measurement moves by `dx0` after the factorisation (the real-time
+/// iteration's feedback), the Newton step of the problem with the new first state, which
+/// is linear in `dx0` since the factors do not depend on it.
+pub(crate) fn forward_from<const NX: usize, const NU: usize>(
+    stages: &mut [StageWork<NX, NU>],
+    n: usize,
+    dx0: SVector<f64, NX>,
+) {
+    let mut dx = dx0;
     for k in 0..n {
         let st = &mut stages[k];
         st.dx = dx;

@@ -4,7 +4,8 @@
 //! The phases live in the submodules: `start` (bounds, interior push, initial duals),
 //! `evaluate` (values and derivatives), `kkt` (residuals, barrier condensing,
 //! factorisation, dual steps) and `merit` (barrier objective, trial points, accepted
-//! step); this file holds the workspace and the main loop.
+//! step); `realtime` splits one Newton step into preparation, feedback and finish (the
+//! real-time iteration); this file holds the workspace and the main loop.
 
 mod adaptive;
 mod bounds;
@@ -12,6 +13,7 @@ mod evaluate;
 mod kkt;
 mod merit;
 mod observer;
+mod realtime;
 mod start;
 mod work;
 
@@ -28,6 +30,7 @@ use crate::ocp::{CostDerivatives, Ocp, StageHessian, MAX_PATH_CONSTRAINTS};
 use adaptive::Adaptive;
 use nalgebra::{SMatrix, SVector};
 use observer::IterationRecord;
+pub use realtime::RealTimeStep;
 use start::Begin;
 use std::time::Instant;
 use work::{
@@ -87,6 +90,10 @@ pub struct Solver<const NX: usize, const NU: usize> {
     /// The same for the current iterate: set when the accepted trial point was evaluated
     /// with its derivatives, so the next iteration need not evaluate it again.
     evaluated: Option<bool>,
+    /// The factorised Newton step of [`Solver::prepare_realtime`] that the feedback and
+    /// finish of the real-time iteration use; forgotten by anything that overwrites the
+    /// workspace.
+    realtime: Option<realtime::Prepared<NX>>,
 }
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {
@@ -135,6 +142,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             speculate: true,
             trial_eval: None,
             evaluated: None,
+            realtime: None,
         })
     }
 
@@ -182,6 +190,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         }
         self.iterate.forget_duals();
         self.delta_last = 0.0;
+        self.realtime = None;
     }
 
     /// The objective of `problem` at the current iterate.
@@ -197,6 +206,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     /// Solves `problem` from the current iterate. Never panics: trouble is a status.
     pub fn solve<P: Ocp<NX, NU>>(&mut self, problem: &P) -> SolveInfo {
         let start = Instant::now();
+        self.realtime = None;
         let mut info = SolveInfo {
             status: SolveStatus::InvalidProblem,
             iterations: 0,
@@ -345,9 +355,25 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         fallback: bool,
         info: &mut SolveInfo,
     ) -> Option<f64> {
+        let delta = self.condense_factorize(n, mu, free, fallback, &mut info.factorizations)?;
+        info.regularization = info.regularization.max(delta);
+        forward(&mut self.stages, n, free);
+        Some(delta)
+    }
+
+    /// The backward half of [`Solver::newton_step`]: condensing and the inertia-correcting
+    /// factorisation, counted in `count`.
+    fn condense_factorize(
+        &mut self,
+        n: usize,
+        mu: f64,
+        free: bool,
+        fallback: bool,
+        count: &mut usize,
+    ) -> Option<f64> {
         self.condense(n, mu, free);
         if fallback && !backward(&mut self.stages, n, 0.0, free) {
-            info.factorizations += 1;
+            *count += 1;
             for st in &mut self.stages[..=n] {
                 if let Some((xx, ux, uu)) = st.cost_hessian {
                     (st.hxx, st.hux, st.huu) = (xx, ux, uu);
@@ -355,10 +381,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             self.condense(n, mu, free);
         }
-        let delta = self.factorize(n, free, &mut info.factorizations)?;
-        info.regularization = info.regularization.max(delta);
-        forward(&mut self.stages, n, free);
-        Some(delta)
+        self.factorize(n, free, count)
     }
 
     /// The largest primal magnitude of the current iterate.
