@@ -19,8 +19,8 @@
 //! converged solve at x0): each step prepared on the shifted iterate with its shifted first
 //! state as the prediction, the control from the measured state, the step finished after
 //! the control is "sent"; the loop is run `RTI_REPEATS` (default 10) times for the timing
-//! medians. The barrier parameter is `warm_mu_init`, set with `--mu <value>` (default
-//! 1e-6).
+//! medians. Its fixed barrier parameter is `realtime_mu`, set with `--mu <value>`
+//! (default 1e-2).
 //!
 //! `--json` prints `{"cold": {"objective", "iterations", "median_us"}, "closed_loop":
 //! {"steps", "median_us", "max_us", "upright", "cost"}}`, with `--rti` also `"rti": {"steps",
@@ -53,10 +53,10 @@ fn settings() -> SolverSettings {
         .position(|a| a == "--mu")
         .and_then(|i| args.get(i + 1))
         .and_then(|v| v.parse().ok())
-        .unwrap_or(SolverSettings::default().warm_mu_init);
+        .unwrap_or(SolverSettings::default().realtime_mu);
     SolverSettings {
         tolerance: 1e-8,
-        warm_mu_init: mu,
+        realtime_mu: mu,
         hessian: if gn {
             HessianMode::GaussNewton
         } else {

@@ -9,7 +9,7 @@ mod cart_pendulum;
 mod seed_mpc;
 
 use recede::model::Discretized;
-use recede::ocp::{Ocp, TrackingOcp};
+use recede::ocp::{CircleObstacle, Ocp, TrackingOcp};
 use recede::solver::{HessianMode, SolveStatus, Solver, SolverSettings};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -85,16 +85,23 @@ fn one_iteration(x0: [f64; 4]) -> bool {
     let x1 = ocp.model.step(&x0, &solver.iterate().control(0));
     solver.iterate_mut().shift(None);
     ocp.initial_state = x1;
+    // The warm solve's first barrier parameter, which it keeps for its first iteration.
+    let mu = SolverSettings::default().warm_mu_init;
+    let same = SolverSettings {
+        realtime_mu: mu,
+        ..SolverSettings::default()
+    };
+    solver.set_settings(same.clone()).expect("settings");
     let mut full = solver.clone();
     let one = SolverSettings {
         max_iterations: 1,
-        ..SolverSettings::default()
+        ..same
     };
     full.set_settings(one).expect("settings");
     let info = full.solve(&ocp);
     assert_eq!(info.status, SolveStatus::MaxIterations, "{info:?}");
     // The same fixed barrier parameter, and the line search took its first trial point.
-    assert_eq!(info.mu, SolverSettings::default().warm_mu_init);
+    assert_eq!(info.mu, mu);
     assert_eq!(info.line_search_trials, 1);
 
     solver.prepare_realtime(&ocp).expect("prepared");
@@ -145,6 +152,14 @@ fn the_feedback_is_the_tangent_of_the_converged_solution() {
     let (_, exact, _) = converged_pendulum(xd, 1e-10);
     let exact = exact.iterate().control(0)[0] - ua;
 
+    // A barrier parameter near the converged solves' own, so that both are tangents of
+    // (almost) the same solution.
+    let mut solver = solver;
+    let near = SolverSettings {
+        realtime_mu: 1e-6,
+        ..solver.settings().clone()
+    };
+    solver.set_settings(near).expect("settings");
     let mut rti = solver.clone();
     rti.prepare_realtime(&ocp).expect("prepared");
     let f0 = rti.feedback(xa).expect("control")[0];
@@ -243,57 +258,105 @@ fn real_time_pendulum_swings_up_near_the_converged_cost() {
         assert!(upright(&x_full), "{hessian:?} {x_full:?}");
         assert!(upright(&x_rti), "{hessian:?} {x_rti:?}");
         eprintln!("{hessian:?}: converged loop cost {full}, real-time {rti}");
-        // Measured 1e-7 apart with either Hessian.
+        // Measured 4e-5 apart with either Hessian (9e-8 with the barrier parameter at 1e-6).
         assert!(
-            (rti - full).abs() <= 1e-5 * full,
+            (rti - full).abs() <= 2e-4 * full,
             "{hessian:?}: real-time cost {rti} vs converged {full}"
         );
     }
 }
 
+/// A 150-step closed loop of the seed MPC (N = 30) from `start`, around `obstacles`:
+/// its cost (the sum of the stage costs of the simulated states and controls), final
+/// state, closest distance to the first obstacle and the real-time steps' primal step sizes.
+fn seed_loop(
+    start: [f64; 3],
+    obstacles: &[CircleObstacle],
+    real_time: bool,
+) -> (f64, [f64; 3], f64, Vec<f64>) {
+    let mut ocp = seed_mpc::seed_mpc(30);
+    ocp.set_obstacles(obstacles).expect("obstacles");
+    let s = SolverSettings::default();
+    let mut solver = Solver::<3, 2>::new(30, ocp.num_path_constraints(), s).expect("settings");
+    let mut x = start;
+    ocp.initial_state = x;
+    solver.initialize_constant(&ocp, x, [0.0; 2]);
+    assert!(solver.solve(&ocp).status.is_usable());
+    let (mut cost, mut closest, mut alphas) = (0.0, f64::INFINITY, Vec::new());
+    for step in 0..150 {
+        if step > 0 {
+            solver.iterate_mut().shift(None);
+        }
+        let u = if real_time {
+            if step > 0 {
+                ocp.initial_state = solver.iterate().state(0);
+            }
+            solver.prepare_realtime(&ocp).expect("prepared");
+            let u = solver.feedback(x).expect("control");
+            alphas.push(solver.finish_realtime().expect("finished").alpha_primal);
+            u
+        } else {
+            ocp.initial_state = x;
+            assert!(solver.solve(&ocp).status.is_usable());
+            solver.iterate().control(0)
+        };
+        cost += ocp.stage_cost(0, &x, &u);
+        x = ocp.model.step(&x, &u);
+        if let Some(o) = obstacles.first() {
+            closest = closest.min(((x[0] - o.x).powi(2) + (x[1] - o.y).powi(2)).sqrt());
+        }
+    }
+    (cost, x, closest, alphas)
+}
+
+/// Distance of the seed robot to its goal.
+fn to_goal(x: [f64; 3]) -> f64 {
+    ((x[0] - 3.5).powi(2) + (x[1] - 3.5).powi(2)).sqrt()
+}
+
 #[test]
 fn real_time_seed_mpc_reaches_the_goal_near_the_converged_cost() {
-    let run = |real_time: bool| {
-        let mut ocp = seed_mpc::seed_mpc(30);
-        let mut solver = Solver::<3, 2>::new(30, 0, SolverSettings::default()).expect("settings");
-        let mut x = [0.0; 3];
-        ocp.initial_state = x;
-        solver.initialize_constant(&ocp, x, [0.0; 2]);
-        assert!(solver.solve(&ocp).status.is_converged());
-        let mut cost = 0.0;
-        for step in 0..150 {
-            if step > 0 {
-                solver.iterate_mut().shift(None);
-            }
-            let u = if real_time {
-                if step > 0 {
-                    ocp.initial_state = solver.iterate().state(0);
-                }
-                solver.prepare_realtime(&ocp).expect("prepared");
-                let u = solver.feedback(x).expect("control");
-                solver.finish_realtime().expect("finished");
-                u
-            } else {
-                ocp.initial_state = x;
-                assert!(solver.solve(&ocp).status.is_usable());
-                solver.iterate().control(0)
-            };
-            cost += ocp.stage_cost(0, &x, &u);
-            x = ocp.model.step(&x, &u);
-        }
-        (cost, x)
-    };
-    let (full, x_full) = run(false);
-    let (rti, x_rti) = run(true);
+    let (full, x_full, _, _) = seed_loop([0.0; 3], &[], false);
+    let (rti, x_rti, _, _) = seed_loop([0.0; 3], &[], true);
     eprintln!("seed: converged loop cost {full}, real-time {rti}, {x_full:?} {x_rti:?}");
-    let dist = |x: [f64; 3]| ((x[0] - 3.5).powi(2) + (x[1] - 3.5).powi(2)).sqrt();
-    assert!(dist(x_full) < 0.05, "{x_full:?}");
-    assert!(dist(x_rti) < 0.05, "{x_rti:?}");
-    // Measured 0.7 % above (the real-time loop lags behind the converged one).
+    assert!(to_goal(x_full) < 0.05, "{x_full:?}");
+    assert!(to_goal(x_rti) < 0.05, "{x_rti:?}");
+    // Measured 0.05 % above (0.7 % with the barrier parameter at 1e-6).
+    assert!(
+        (rti - full).abs() <= 2e-3 * full,
+        "real-time cost {rti} vs converged {full}"
+    );
+}
+
+/// The seed MPC around a round obstacle on the straight line to the goal (an elastic path
+/// constraint): the real-time loop keeps the clearance (to the first order of its one
+/// Newton step) and reaches the goal like the converged loop.
+#[test]
+fn real_time_seed_mpc_goes_around_an_obstacle() {
+    let obstacle = CircleObstacle {
+        x: 1.75,
+        y: 1.75,
+        clearance: 0.5,
+    };
+    // Start off the line, so the way around is not a tie.
+    let start = [0.0, 0.2, 0.0];
+    let (full, x_full, near_full, _) = seed_loop(start, &[obstacle], false);
+    let (rti, x_rti, near_rti, mut alphas) = seed_loop(start, &[obstacle], true);
+    eprintln!(
+        "obstacle: converged loop cost {full}, closest {near_full}, {x_full:?}; real-time {rti}, closest {near_rti}, {x_rti:?}"
+    );
+    assert!(to_goal(x_full) < 0.05, "{x_full:?}");
+    assert!(to_goal(x_rti) < 0.05, "{x_rti:?}");
+    // Measured 0.508 and 0.4 % above the converged loop's cost.
+    assert!(near_full >= 0.5 - 1e-6, "{near_full}");
+    assert!(near_rti >= 0.5 - 1e-3, "{near_rti}");
     assert!(
         (rti - full).abs() <= 0.01 * full,
         "real-time cost {rti} vs converged {full}"
     );
+    // The barrier parameter keeps the steps long near the constraint.
+    alphas.sort_by(f64::total_cmp);
+    assert!(alphas[alphas.len() / 2] > 0.5, "{alphas:?}");
 }
 
 #[test]

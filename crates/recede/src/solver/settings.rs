@@ -55,6 +55,14 @@ pub struct SolverSettings {
     /// close to the next optimum, and starting the barrier low saves about a third of the
     /// iterations in the seed closed loop (MPC 7.9 -> 5.6, MHE 11.4 -> 6.1 on average).
     pub warm_mu_init: f64,
+    /// The fixed barrier parameter of the real-time iteration
+    /// ([`crate::solver::Solver::prepare_realtime`]), which takes one Newton step per
+    /// sample and so never drives it down. Default `1e-2`: a small one makes the fraction
+    /// to the boundary cut the steps near active bounds and constraints, and the plan lags.
+    /// Closed-loop costs against the converged loop's at 1e-6, 1e-3, 1e-2: the seed MPC
+    /// +0.71 %, +0.02 %, +0.05 %; the seed MPC around an obstacle +34 %, +1.7 %, +0.4 %
+    /// (median primal steps 0.003, 0.3, 1); the pendulum swing-up +9e-8, +4e-6, +4e-5.
+    pub realtime_mu: f64,
     /// Relative distance by which a cold start moves variables off their bounds
     /// (IPOPT's `bound_push`). Default `1e-2`.
     pub bound_push: f64,
@@ -101,6 +109,7 @@ impl Default for SolverSettings {
             hessian: HessianMode::Exact,
             mu_init: 0.1,
             warm_mu_init: 1e-6,
+            realtime_mu: 1e-2,
             bound_push: 1e-2,
             warm_bound_push: 1e-5,
             warm_multiplier_floor: 1e-5,
@@ -149,6 +158,7 @@ impl SolverSettings {
         }
         positive("mu_init", self.mu_init)?;
         positive("warm_mu_init", self.warm_mu_init)?;
+        positive("realtime_mu", self.realtime_mu)?;
         positive("bound_push", self.bound_push)?;
         positive("warm_bound_push", self.warm_bound_push)?;
         positive("warm_multiplier_floor", self.warm_multiplier_floor)?;

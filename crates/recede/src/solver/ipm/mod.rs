@@ -93,7 +93,7 @@ pub struct Solver<const NX: usize, const NU: usize> {
     /// The factorised Newton step of [`Solver::prepare_realtime`] that the feedback and
     /// finish of the real-time iteration use; forgotten by anything that overwrites the
     /// workspace.
-    realtime: Option<realtime::Prepared<NX>>,
+    realtime: Option<realtime::Prepared<NX, NU>>,
 }
 
 impl<const NX: usize, const NU: usize> Solver<NX, NU> {

@@ -5,7 +5,7 @@
 //! 1. [`Solver::prepare_realtime`], before the measurement: at the shifted iterate, with the
 //!    problem's fixed first state as the predicted state, the derivatives, the residuals,
 //!    the barrier condensing and the Riccati factorisation, with the barrier parameter
-//!    fixed at [`SolverSettings::warm_mu_init`].
+//!    fixed at [`SolverSettings::realtime_mu`].
 //! 2. [`Solver::feedback`], when the state `x0` is measured: the first control
 //!    `u0 + du0`, `du0 = K0 (x0 - x0_pred) + k0`, from the first stage's gain and
 //!    feedforward, cut by the fraction-to-the-boundary rule on `u0`'s bounds. A
@@ -16,17 +16,20 @@
 //!    step), and the iterate updated with the measured `x0` and the sent control.
 //!
 //! The finish is a call of its own, not part of the feedback, so that the control leaves
-//! before the rest of the step (about as long as the feedback's part of a full solve) is
-//! computed. A closed loop then runs: finish, [`crate::solver::Iterate::shift`], set the
-//! problem's first state to the prediction for the next sample, prepare, wait, feedback,
-//! send. Nothing here allocates.
+//! before the rest of the step is computed (under a microsecond on the pendulum swing-up,
+//! but a rollout over the whole horizon all the same). A closed loop then runs: finish,
+//! [`crate::solver::Iterate::shift`], set the problem's first state to the prediction for
+//! the next sample (the shifted plan's first state, or the model's prediction from the sent
+//! control), prepare, wait for the measurement, feedback, send. Between the preparation and
+//! the finish the iterate must be left alone; a solve or a cold start forgets the
+//! preparation. Nothing here allocates.
 
 use super::*;
 use crate::solver::riccati::forward_from;
 
 /// What the preparation leaves for the feedback and the finish.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Prepared<const NX: usize> {
+pub(super) struct Prepared<const NX: usize, const NU: usize> {
     /// The horizon.
     n: usize,
     /// The fixed barrier parameter and the fraction to the boundary it implies.
@@ -34,9 +37,9 @@ pub(super) struct Prepared<const NX: usize> {
     tau: f64,
     /// The first state the step was linearised for.
     x0_pred: SVector<f64, NX>,
-    /// The measured state of the last feedback (`None` before a feedback, or after one that
-    /// failed).
-    measured: Option<SVector<f64, NX>>,
+    /// The measured state and the sent control of the last feedback (`None` before a
+    /// feedback, or after one that failed).
+    measured: Option<(SVector<f64, NX>, SVector<f64, NU>)>,
     /// The scaled KKT error at the prepared point and the regularisation used.
     error: f64,
     regularization: f64,
@@ -45,9 +48,9 @@ pub(super) struct Prepared<const NX: usize> {
 /// The outcome of one finished real-time iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RealTimeStep {
-    /// The scaled KKT error of the iterate the step was prepared at (with the predicted
-    /// first state, for the fixed barrier parameter's problem with `mu` taken as 0, as in
-    /// [`SolveInfo`]): how far from optimal the plan behind the sent control was.
+    /// The scaled KKT error (IPOPT's, for barrier parameter 0, as a solve's convergence
+    /// test) of the iterate the step was prepared at, with the predicted first state: how
+    /// far from optimal the plan behind the sent control was.
     pub error: f64,
     /// The primal step taken (1 unless a variable would otherwise come too close to a
     /// bound).
@@ -66,7 +69,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     ///
     /// Call it on the shifted previous iterate (a warm start: from a converged solve or a
     /// finished real-time iteration). The barrier parameter stays at
-    /// [`SolverSettings::warm_mu_init`]; the Hessian is the settings' one.
+    /// [`SolverSettings::realtime_mu`]; the Hessian is the settings' one.
     ///
     /// Errors: [`SolveStatus::InvalidProblem`] when the problem does not fit the solver or
     /// has no fixed first state, [`SolveStatus::NonFinite`] for non-finite data, values or
@@ -81,7 +84,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             return Err(SolveStatus::InvalidProblem);
         }
         let n = begin.n;
-        let mu = self.settings.warm_mu_init;
+        let mu = self.settings.realtime_mu;
         if !self.evaluate(problem, n, self.settings.hessian, Point::Current) {
             return Err(SolveStatus::NonFinite);
         }
@@ -140,7 +143,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             return Err(SolveStatus::NonFinite);
         }
         if let Some(prepared) = self.realtime.as_mut() {
-            prepared.measured = Some(x0);
+            prepared.measured = Some((x0, control));
         }
         Ok(control.into())
     }
@@ -158,24 +161,18 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let Some(prepared) = self.realtime.take() else {
             return Err(SolveStatus::InvalidProblem);
         };
-        let Some(x0) = prepared.measured else {
+        let Some((x0, u0)) = prepared.measured else {
             return Err(SolveStatus::InvalidProblem);
         };
         let n = prepared.n;
         forward_from(&mut self.stages, n, x0 - prepared.x0_pred);
-        // The sent control's step, which the rollout repeats unless the first control's
-        // bounds cut it: whatever `alpha` the whole step takes, the first control is the one
-        // sent.
-        let u0 = {
-            let st = &self.stages[0];
-            let control = self.iterate.u[0] + st.du;
-            self.clip_first_control(control, prepared.tau)
-        };
         let dirs = self.directions(n, prepared.mu, prepared.tau);
-        if !(dirs.alpha_primal.is_finite() && dirs.alpha_dual.is_finite()) || !self.step_finite(n) {
+        if !(dirs.alpha_primal.is_finite() && dirs.alpha_dual.is_finite() && self.step_finite(n)) {
             return Err(SolveStatus::NonFinite);
         }
         self.accept(n, dirs.alpha_primal, dirs.alpha_dual, prepared.mu);
+        // Whatever step the whole plan takes, its first state is the measured one and its
+        // first control the one sent.
         self.iterate.x[0] = x0;
         self.iterate.u[0] = u0;
         self.iterate.has_duals = true;
@@ -187,8 +184,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         })
     }
 
-    /// The control of [`Solver::feedback`] again from the rolled-out step `control`: the
-    /// step from the current first control cut by the fraction to the boundary.
+    /// The first control moved towards `control`, the step cut by the fraction to the
+    /// boundary of its bounds.
     fn clip_first_control(&self, control: SVector<f64, NU>, tau: f64) -> SVector<f64, NU> {
         let st = &self.stages[0];
         let u = self.iterate.u[0];
