@@ -4,7 +4,8 @@
 //! of its own derivatives, a model that branches on its inputs (so that a point on one
 //! branch follows a point on the other), one whose outputs are a constant or affine in one
 //! input (no node of their own) with inputs that nothing reads, and a linear one (no
-//! operation at all on its inputs).
+//! operation at all on its inputs). Each case also without weights (a Gauss-Newton
+//! iteration): the same Jacobians and a zero Hessian.
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -58,6 +59,25 @@ fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ:
         }
         close(&format!("{integrator:?} [A B]"), &jac, &jac_ref)?;
         close(&format!("{integrator:?} Hessian"), &h, &h_ref)?;
+        // Without weights (Gauss-Newton) the tape skips the reverse sweep: the same value
+        // and Jacobians, and a Hessian that is exactly zero.
+        let g = d
+            .step_derivatives(&x, &u, &[0.0; NX])
+            .expect("step derivatives");
+        let (jac_g, h_g) = joint::<NX, NU, NZ>(&g);
+        close(
+            &format!("{integrator:?} [A B] without weights"),
+            &jac_g,
+            &jac_ref,
+        )?;
+        prop_assert_eq!(g.f, s.f);
+        prop_assert_eq!(
+            jac_g,
+            jac,
+            "{:?}: the Jacobians depend on the weights",
+            integrator
+        );
+        prop_assert!(h_g.iter().all(|&v| v == 0.0), "{:?}: {}", integrator, h_g);
     }
     Ok(())
 }

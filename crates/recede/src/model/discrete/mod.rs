@@ -1,6 +1,7 @@
 mod ops;
 mod scalar_impl;
 mod sensitivity;
+mod step_sweep;
 mod step_tape;
 mod tape;
 

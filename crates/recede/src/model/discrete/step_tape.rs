@@ -1,26 +1,30 @@
 //! The whole discrete step `F(x, u)`, the rule's stages and the model's right-hand side
-//! together, recorded on a compact operation tape at each point and swept twice:
+//! together, recorded on a compact operation tape at each point and swept
+//! ([`super::step_sweep`]):
 //!
 //! - forward: the tangent of every node over all `NX + NU` inputs, `[f64; N]` lanes per
 //!   node, so that the outputs' tangents are the Jacobian `[A B]` without any propagation
 //!   through the stages;
-//! - reverse, differentiated along the tangents (forward over reverse): the adjoint of
-//!   every node for the weights `w` and its gradient, which at the inputs is the weighted
-//!   Hessian.
+//! - reverse, first order: the adjoint of every node for the weights `w`; the weighted
+//!   Hessian is then the sum, over the nodes with second partials, of each node's adjoint
+//!   times its second partials contracted with its operands' tangents. With all weights
+//!   zero (a Gauss-Newton iteration) only the forward sweep runs.
 //!
 //! Recording happens at every evaluation, so a model that branches on its values is
 //! differentiated on the branch it takes at that point, with no check or cache. The
 //! recording computes the values and every node's local partial derivatives, so the
-//! sweeps never look at the operation: every node is `v = phi(a, b)` with the same five
+//! sweeps never look at the operation: every node is `v = phi(a, b)` with its two first
 //! partials, and the sweeps run without a branch per node (a `match` over operation kinds
 //! mispredicted its jump at most nodes and cost more than the arithmetic it saved, in
-//! `perf`). Affine maps of one node (negation, a constant added or multiplied) record no
-//! node at all: a recorded number carries a factor on its node, folded into the partials
-//! of the operations that use it. Measured in `benches/derivatives.rs` (the README's
-//! "Speed").
+//! `perf`); the second partials go to one of two side lists (functions of one node, of
+//! two), so that sums and differences have none. Affine maps of one node (negation, a
+//! constant added or multiplied) record no node at all: a recorded number carries a factor
+//! on its node, folded into the partials of the operations that use it. Measured in
+//! `benches/derivatives.rs` (the README's "Speed").
 
 use super::ops::{self, Binary, Unary};
 use super::scalar_impl::{scalar_impls, with_width};
+use super::step_sweep::{sweep, Bend, Node, Twist};
 use super::StepDerivatives;
 use nalgebra::{SMatrix, SVector};
 use num_dual::{DualNum, DualStruct, Mappable};
@@ -38,52 +42,50 @@ pub(super) const MAX_INPUTS: usize = 32;
 /// No node: a constant.
 const NONE: u32 = u32::MAX;
 
-/// One recorded operation `v = phi(a, b)` (a function of one node has `b = a`, `cb = 0`)
-/// with its partials: `ca = phi_a`, `cb = phi_b`, `h = [phi_aa, phi_ab, phi_bb]`.
-#[derive(Debug, Clone, Copy)]
-struct Node {
-    a: u32,
-    b: u32,
-    ca: f64,
-    cb: f64,
-    h: [f64; 3],
-}
-
 /// An input's place on the tape (never swept).
 const INPUT: Node = Node {
     a: 0,
     b: 0,
     ca: 0.0,
     cb: 0.0,
-    h: [0.0; 3],
 };
 
 /// The record of one evaluation and the sweeps' scratch space (one per thread, reused,
 /// so that a solve allocates nothing once the buffers have grown to the model's size).
-struct Tape {
-    nodes: Vec<Node>,
+pub(super) struct Tape {
+    pub(super) nodes: Vec<Node>,
+    /// The second partials of the nodes of one operand that have any.
+    pub(super) bends: Vec<Bend>,
+    /// The second partials of the nodes of two operands that have any.
+    pub(super) twists: Vec<Twist>,
     /// `N` lanes per node.
-    tangents: Vec<f64>,
-    adjoints: Vec<f64>,
-    /// The adjoints' tangents; the input nodes' rows end as the Hessian's rows.
-    dadj: Vec<f64>,
+    pub(super) tangents: Vec<f64>,
+    pub(super) adjoints: Vec<f64>,
+    /// The weighted Hessian over the inputs, `N` by `N` (its lower triangle).
+    pub(super) hessian: Vec<f64>,
     /// The bits of the last argument of a sine or cosine and its sine and cosine, so that
     /// `x.sin()` and `x.cos()` of one value evaluate `sin_cos` once.
     trig: (u64, f64, f64),
     /// A recording is under way: a model that differentiates another model inside its
     /// right-hand side must not clear this one.
     busy: bool,
+    /// An operand did not precede its node (a recorded number outlived its recording):
+    /// the sweeps, which rely on the order, must not run on this tape.
+    disordered: bool,
 }
 
 thread_local! {
     static TAPE: UnsafeCell<Tape> = const {
         UnsafeCell::new(Tape {
             nodes: Vec::new(),
+            bends: Vec::new(),
+            twists: Vec::new(),
             tangents: Vec::new(),
             adjoints: Vec::new(),
-            dadj: Vec::new(),
+            hessian: Vec::new(),
             trig: (u64::MAX, 0.0, 0.0),
             busy: false,
+            disordered: false,
         })
     };
 }
@@ -91,9 +93,26 @@ thread_local! {
 /// Runs `f` on the thread's tape.
 #[inline(always)]
 fn with_tape<R>(f: impl FnOnce(&mut Tape) -> R) -> R {
-    // SAFETY: every caller's `f` is this module's own code, which runs no model code and
-    // does not re-enter `with_tape`, so no other reference to the tape is live meanwhile.
-    TAPE.with(|t| f(unsafe { &mut *t.get() }))
+    // Only the pointer inside `LocalKey::with`: with the recording's pushes inside its
+    // closure, `with` was no longer inlined, and every recorded node paid a call.
+    let t = TAPE.with(UnsafeCell::get);
+    // SAFETY: the pointer is the live thread-local's (`with` panics once it is destroyed);
+    // every caller's `f` is this module's own code, which runs no model code and does not
+    // re-enter `with_tape`, so no other reference to the tape is live meanwhile.
+    f(unsafe { &mut *t })
+}
+
+impl Tape {
+    /// Appends `v = ca a + cb b` (to first order) and returns its id.
+    #[inline(always)]
+    fn node(&mut self, a: u32, b: u32, ca: f64, cb: f64) -> u32 {
+        let k = self.nodes.len();
+        // The order the sweeps rely on, checked here rather than in a pass over the tape
+        // (without a branch: the flag is read once, before the sweeps).
+        self.disordered |= (a as usize >= k) | (b as usize >= k);
+        self.nodes.push(Node { a, b, ca, cb });
+        k as u32
+    }
 }
 
 /// A recording number: its value `v` and, unless it is a constant (`id = NONE`), the
@@ -121,41 +140,39 @@ impl Rec {
         Self { v, id: self.id, c }
     }
 
-    #[inline]
-    fn push(node: Node, v: f64) -> Self {
-        let id = with_tape(|t| {
-            t.nodes.push(node);
-            (t.nodes.len() - 1) as u32
-        });
+    /// `p0 self + p1 o` with value `v` (a sum or difference: no second partials).
+    #[inline(always)]
+    fn push_linear(self, o: Self, v: f64, p0: f64, p1: f64) -> Self {
+        let (ca, cb) = (p0 * self.c, p1 * o.c);
+        let id = with_tape(|t| t.node(self.id, o.id, ca, cb));
         Self { v, id, c: 1.0 }
     }
 
     /// `phi(self)` with value `v` and derivatives `d1`, `d2` (with respect to `self`).
-    #[inline]
+    #[inline(always)]
     fn push_unary(self, v: f64, d1: f64, d2: f64) -> Self {
-        let c = self.c;
-        let node = Node {
-            a: self.id,
-            b: self.id,
-            ca: d1 * c,
-            cb: 0.0,
-            h: [d2 * c * c, 0.0, 0.0],
-        };
-        Self::push(node, v)
+        let (a, c) = (self.id, self.c);
+        let (ca, h) = (d1 * c, d2 * c * c);
+        let id = with_tape(|t| {
+            let k = t.node(a, a, ca, 0.0);
+            t.bends.push(Bend { k, a, h });
+            k
+        });
+        Self { v, id, c: 1.0 }
     }
 
     /// `phi(self, o)` with value `v` and partials `p` (with respect to `self` and `o`).
-    #[inline]
+    #[inline(always)]
     fn push_binary(self, o: Self, v: f64, p: [f64; 5]) -> Self {
-        let (ca, cb) = (self.c, o.c);
-        let node = Node {
-            a: self.id,
-            b: o.id,
-            ca: p[0] * ca,
-            cb: p[1] * cb,
-            h: [p[2] * ca * ca, p[3] * ca * cb, p[4] * cb * cb],
-        };
-        Self::push(node, v)
+        let (a, b, ca, cb) = (self.id, o.id, self.c, o.c);
+        let h = [p[2] * ca * ca, p[3] * ca * cb, p[4] * cb * cb];
+        let (pa, pb) = (p[0] * ca, p[1] * cb);
+        let id = with_tape(|t| {
+            let k = t.node(a, b, pa, pb);
+            t.twists.push(Twist { k, a, b, h });
+            k
+        });
+        Self { v, id, c: 1.0 }
     }
 
     /// The sine and cosine of `x`, from the last evaluation if it was of the same value.
@@ -193,7 +210,7 @@ impl Rec {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn bin(self, op: Binary, o: Self) -> Self {
         let (x, y) = (self.v, o.v);
         match (self.id == NONE, o.id == NONE) {
@@ -220,8 +237,8 @@ impl Rec {
             (false, false) => match op {
                 Binary::Add if self.id == o.id => self.affine(x + y, self.c + o.c),
                 Binary::Sub if self.id == o.id => self.affine(x - y, self.c - o.c),
-                Binary::Add => self.push_binary(o, x + y, [1.0, 1.0, 0.0, 0.0, 0.0]),
-                Binary::Sub => self.push_binary(o, x - y, [1.0, -1.0, 0.0, 0.0, 0.0]),
+                Binary::Add => self.push_linear(o, x + y, 1.0, 1.0),
+                Binary::Sub => self.push_linear(o, x - y, 1.0, -1.0),
                 Binary::Mul => self.push_binary(o, x * y, [y, x, 0.0, 1.0, 0.0]),
                 _ => {
                     let (v, p) = ops::binary(op, x, y);
@@ -259,6 +276,9 @@ pub(super) fn derivatives<const NX: usize, const NU: usize>(
         }
         t.busy = true;
         t.nodes.clear();
+        t.bends.clear();
+        t.twists.clear();
+        t.disordered = false;
         t.nodes.extend(std::iter::repeat_n(INPUT, n));
         t.trig = (u64::MAX, 0.0, 0.0);
         true
@@ -291,33 +311,37 @@ pub(super) fn derivatives<const NX: usize, const NU: usize>(
         *id = (o.id, o.c);
     }
     let ids = &ids[..NX];
+    // Without weights (a Gauss-Newton iteration) there is no curvature to weigh: the
+    // Hessian is zero, and only the tangents are swept.
+    let weighted = w.iter().any(|&wi| wi != 0.0);
     with_tape(|t| {
-        // Every operand precedes its node, which the sweeps rely on: true by construction,
-        // unless a recorded number outlived its recording.
+        // Every operand precedes its node (checked as each node was recorded) and every
+        // output is on the tape, unless a recorded number outlived its recording.
         let len = t.nodes.len();
-        let ordered = t
-            .nodes
-            .iter()
-            .enumerate()
-            .skip(n)
-            .all(|(k, node)| (node.a as usize) < k && (node.b as usize) < k);
-        if !ordered || ids.iter().any(|&(id, _)| id != NONE && id as usize >= len) {
+        if t.disordered || ids.iter().any(|&(id, _)| id != NONE && id as usize >= len) {
             return None;
         }
         // Lanes in pairs, so that the lane loops run on whole SIMD registers (the extra
         // lane is zero throughout).
         let lanes = n.next_multiple_of(2);
-        with_width!(lanes, N => sweep::<N>(t, n, ids, w));
-        let (tangents, dadj) = (&t.tangents, &t.dadj);
+        with_width!(lanes, N => sweep::<N>(t, n, ids, w, weighted));
+        let (tangents, h) = (&t.tangents, &t.hessian);
         let m = lanes;
+        // The sweep fills the Hessian's lower triangle.
+        let low = |i: usize, j: usize| h[i.max(j) * m + i.min(j)];
         let mut d = StepDerivatives {
             f: SVector::from(out.map(|o| o.v)),
             a: SMatrix::zeros(),
             b: SMatrix::zeros(),
-            hxx: SMatrix::from_fn(|i, j| dadj[i * m + j]),
-            hux: SMatrix::from_fn(|i, j| dadj[(NX + i) * m + j]),
-            huu: SMatrix::from_fn(|i, j| dadj[(NX + i) * m + NX + j]),
+            hxx: SMatrix::zeros(),
+            hux: SMatrix::zeros(),
+            huu: SMatrix::zeros(),
         };
+        if weighted {
+            d.hxx = SMatrix::from_fn(|i, j| low(i, j));
+            d.hux = SMatrix::from_fn(|i, j| low(NX + i, j));
+            d.huu = SMatrix::from_fn(|i, j| low(NX + i, NX + j));
+        }
         for (i, &(id, c)) in ids.iter().enumerate() {
             if id == NONE {
                 continue;
@@ -334,116 +358,43 @@ pub(super) fn derivatives<const NX: usize, const NU: usize>(
     })
 }
 
-/// Both sweeps over the recorded tape with `N >= inputs` lanes (the inputs are the first
-/// `inputs` nodes, every operand precedes its node), the outputs `(node, factor)`
-/// weighted by `w`.
-fn sweep<const N: usize>(t: &mut Tape, inputs: usize, ids: &[(u32, f64)], w: &[f64]) {
-    let len = t.nodes.len();
-    if t.tangents.len() < len * N {
-        t.tangents.resize(len * N, 0.0);
-    }
-    let tangents = rows_mut::<N>(&mut t.tangents[..len * N]);
-    for (k, row) in tangents[..inputs].iter_mut().enumerate() {
-        *row = [0.0; N];
-        row[k] = 1.0;
-    }
-    forward::<N>(&t.nodes, inputs, tangents);
-    if t.adjoints.len() < len {
-        t.adjoints.resize(len, 0.0);
-    }
-    if t.dadj.len() < len * N {
-        t.dadj.resize(len * N, 0.0);
-    }
-    let dadj = &mut t.dadj[..len * N];
-    dadj.fill(0.0);
-    if w.iter().all(|&wi| wi == 0.0) {
-        // No curvature to weigh (a Gauss-Newton iteration): the Hessian is zero.
-        return;
-    }
-    let adjoints = &mut t.adjoints[..len];
-    adjoints.fill(0.0);
-    for (&(id, c), &wi) in ids.iter().zip(w) {
-        if id != NONE {
-            adjoints[id as usize] += c * wi;
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A recorded number kept from a longer recording names a node past the end of a
+    /// shorter one: the derivatives are refused (the caller falls back to dual numbers),
+    /// whether the number is an operand or an output.
+    #[test]
+    fn a_number_from_an_earlier_recording_is_refused() {
+        let mut kept = None;
+        let long = derivatives::<1, 1>(
+            |x, u| {
+                let mut v = x[0] * u[0];
+                for _ in 0..20 {
+                    v = v * x[0] + u[0].sin();
+                }
+                kept = Some(v);
+                [v]
+            },
+            &[0.3],
+            &[0.7],
+            &[1.0],
+        );
+        assert!(long.is_some());
+        let stale = kept.expect("recorded");
+        for weight in [1.0, 0.0] {
+            let used = derivatives::<1, 1>(|x, u| [x[0] * u[0] * stale], &[0.3], &[0.7], &[weight]);
+            assert!(used.is_none());
+            let returned = derivatives::<1, 1>(|_, _| [stale], &[0.3], &[0.7], &[weight]);
+            assert!(returned.is_none());
         }
-    }
-    reverse::<N>(
-        &t.nodes,
-        inputs,
-        rows::<N>(&t.tangents[..len * N]),
-        adjoints,
-        rows_mut::<N>(dadj),
-    );
-}
-
-/// `v` as rows of `N` (`N >= 1`, `v.len()` a multiple of `N`).
-#[inline]
-fn rows<const N: usize>(v: &[f64]) -> &[[f64; N]] {
-    // SAFETY: `[f64; N]` has the size of `N` `f64`s and their alignment, and the length
-    // keeps the view inside `v` (what `slice::as_chunks` does from Rust 1.88).
-    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<[f64; N]>(), v.len() / N) }
-}
-
-/// The mutable [`rows`].
-#[inline]
-fn rows_mut<const N: usize>(v: &mut [f64]) -> &mut [[f64; N]] {
-    // SAFETY: as in `rows`; the borrow of `v` is moved into the view.
-    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<[f64; N]>(), v.len() / N) }
-}
-
-/// The tangent sweep from node `start` on (the rows before it seeded). Every node's
-/// operands precede it (checked by the caller), `t` has a row per node.
-fn forward<const N: usize>(nodes: &[Node], start: usize, t: &mut [[f64; N]]) {
-    assert!(t.len() >= nodes.len());
-    for (k, node) in nodes.iter().enumerate().skip(start) {
-        let (a, b) = (node.a as usize, node.b as usize);
-        // SAFETY: `a, b < k < nodes.len() <= t.len()` (the caller's ordering check and the
-        // assertion above), and `out` is row `k`, distinct from rows `a` and `b`.
-        unsafe {
-            let base = t.as_mut_ptr();
-            let (ta, tb) = (&*base.add(a), &*base.add(b));
-            let out = &mut *base.add(k);
-            for j in 0..N {
-                out[j] = node.ca * ta[j] + node.cb * tb[j];
-            }
-        }
-    }
-}
-
-/// The adjoint sweep down to node `start`, differentiated along the tangents (forward
-/// over reverse): each node carries its adjoint and the adjoint's gradient; the input
-/// nodes end with the Hessian's rows. Every node's operands precede it (checked by the
-/// caller), `t`, `adj` and `d` have an entry per node.
-fn reverse<const N: usize>(
-    nodes: &[Node],
-    start: usize,
-    t: &[[f64; N]],
-    adj: &mut [f64],
-    d: &mut [[f64; N]],
-) {
-    let len = nodes.len();
-    assert!(t.len() >= len && adj.len() >= len && d.len() >= len);
-    for k in (start..len).rev() {
-        let node = &nodes[k];
-        let (a, b) = (node.a as usize, node.b as usize);
-        // SAFETY: `a, b < k < len`, within every slice (the caller's ordering check and
-        // the assertion above); row `k` of `d` is read before rows `a` and `b` (which may
-        // be one and the same) are updated, one after the other.
-        unsafe {
-            let ak = *adj.get_unchecked(k);
-            *adj.get_unchecked_mut(a) += node.ca * ak;
-            *adj.get_unchecked_mut(b) += node.cb * ak;
-            let (eaa, eab, ebb) = (ak * node.h[0], ak * node.h[1], ak * node.h[2]);
-            let dk = *d.get_unchecked(k);
-            let (ta, tb) = (t.get_unchecked(a), t.get_unchecked(b));
-            let da = d.get_unchecked_mut(a);
-            for j in 0..N {
-                da[j] += node.ca * dk[j] + eaa * ta[j] + eab * tb[j];
-            }
-            let db = d.get_unchecked_mut(b);
-            for j in 0..N {
-                db[j] += node.cb * dk[j] + eab * ta[j] + ebb * tb[j];
-            }
-        }
+        // The tape is usable again afterwards.
+        let d = derivatives::<1, 1>(|x, u| [x[0] * u[0]], &[0.3], &[0.7], &[2.0]).expect("fresh");
+        assert_eq!((d.a[(0, 0)], d.b[(0, 0)]), (0.7, 0.3));
+        assert_eq!(
+            (d.hxx[(0, 0)], d.hux[(0, 0)], d.huu[(0, 0)]),
+            (0.0, 2.0, 0.0)
+        );
     }
 }
