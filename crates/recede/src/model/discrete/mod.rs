@@ -65,8 +65,10 @@ impl<M> Discretized<M> {
     /// With the model's [`Dynamics::rhs_derivatives`] when it has them, for either rule.
     /// Without them, the whole step (the rule's stages and the model's right-hand side)
     /// is recorded at `(x, u)` as a program of elementary operations and swept forward
-    /// (the Jacobians) and forward over reverse (the weighted Hessian); a model that
-    /// branches on its values is thus differentiated on the branch it takes at that point.
+    /// (the Jacobians) and in reverse (first-order adjoints, which weigh the operations'
+    /// second partials into the Hessian; skipped when every weight is zero, the Hessian
+    /// then zero); a model that branches on its values is thus differentiated on the
+    /// branch it takes at that point.
     /// `None` for models with more than 32 states and controls together, and for a model
     /// differentiated inside another model's right-hand side: the solver then
     /// differentiates [`Discretized::step`] whole with dual numbers.

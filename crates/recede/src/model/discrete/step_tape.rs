@@ -338,7 +338,7 @@ pub(super) fn derivatives<const NX: usize, const NU: usize>(
             huu: SMatrix::zeros(),
         };
         if weighted {
-            d.hxx = SMatrix::from_fn(|i, j| low(i, j));
+            d.hxx = SMatrix::from_fn(low);
             d.hux = SMatrix::from_fn(|i, j| low(NX + i, j));
             d.huu = SMatrix::from_fn(|i, j| low(NX + i, NX + j));
         }
