@@ -11,8 +11,36 @@
 //!   as the tests' reference);
 //! - `step tape`: [`Discretized::step_derivatives`] without hand-written derivatives, either
 //!   rule: the whole step recorded on the compact tape at the point and swept once forward
-//!   (tangents over all inputs) and once forward over reverse (the weighted Hessian);
+//!   (tangents over all inputs) and once in reverse (first-order adjoints), the weighted
+//!   Hessian summed over the nodes with second partials; `no weights`: the same call with
+//!   all weights zero (a Gauss-Newton iteration: the forward sweep only);
 //! - `hand-written`: the unicycle's own derivatives (through the RK4 propagation for RK4).
+//!
+//! 2026-12-21, the Hessian summed over the curved nodes instead of a forward-over-reverse
+//! sweep, no Hessian work without weights, the operand order checked at each push: one
+//! session on the shared machine at load 3-5 (other sessions building), the builds before
+//! and after alternated, two runs each (medians of each run; `-- --warm-up-time 1
+//! --measurement-time 2 "step tape|hand-written|whole-step"`), and the instructions per
+//! call of the step tape under callgrind (`valgrind --tool=callgrind <bench binary> --bench
+//! --profile-time 1 "<case>"`, inclusive instructions of the tape's `derivatives` over its
+//! calls; callgrind counts the `memset` of the earlier sweep's clearing once per byte, so
+//! the before column overstates it by about 5,000 on the pendulum's RK4 step):
+//!
+//! | per stage | whole-step AD | step tape before | step tape after | hand-written | instructions before / after |
+//! |---|---|---|---|---|---|
+//! | cart pendulum, RK4 | 6.2-9.6 µs | 2.98, 3.07 µs | 3.63, 2.95 µs | - | 23,162 / 17,886 |
+//! | cart pendulum, RK4, no weights | - | - | 1.66, 1.58 µs | - | - / 9,564 |
+//! | cart pendulum, Euler | 1.5-2.4 µs | 935, 750 ns | 734, 688 ns | - | 4,777 / 4,622 |
+//! | unicycle, RK4 | 1.5-2.6 µs | 1.67, 1.24 µs | 1.28, 1.38 µs | 0.76-0.94 µs | 8,355 / 7,059 |
+//! | unicycle, Euler | 0.31-0.41 µs | 406, 440 ns | 373, 353 ns | 68-88 ns | 2,389 / 2,075 |
+//!
+//! The times are 2-3x the quiet-machine ones below and too noisy to rank the builds with the
+//! Hessian: the exact step costs what it did (the curvature sum, about 6,000 of the
+//! pendulum's 17,900 instructions, is a rank-two update of the Hessian's lower triangle per
+//! curved node, which on SSE2 costs about what the forward-over-reverse sweep's two rows per
+//! node did; it saves the sums' and differences' rows and the per-call clearing). Without
+//! weights the step is about half the exact one. The unicycle's RK4 step stays 1.5-1.8x the
+//! hand-written one in these runs.
 //!
 //! Criterion medians on the shared 2-core machine (2026-12-15, load 1-2, other builds
 //! running; `-- --warm-up-time 1 --measurement-time 2`, the build before and after this
@@ -33,7 +61,7 @@
 //! step is 1.35x slower than dual numbers (the fixed cost of a recording dominates), on the
 //! pendulum 2.2x faster, so the Euler rule uses the tape too.
 //!
-//! Where the time goes (perf, the pendulum's step tape): the two sweeps 57 %, the model's
+//! Where the time went before 2026-12-21 (perf, the pendulum's step tape): the two sweeps 57 %, the model's
 //! evaluation with the recording number 11 % and the thread-local pushes 7 %, `sin_cos`
 //! 9 % (four per step, as in a plain evaluation), the setup and the copy into the result
 //! 8 %, zeroing the adjoints 3 %. The sweeps are bound by arithmetic: every node pays
@@ -151,6 +179,10 @@ fn derivatives(c: &mut Criterion) {
     });
     group.bench_function("step tape", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    // A Gauss-Newton iteration's call: the Hessian is not needed.
+    group.bench_function("step tape, no weights", |b| {
+        b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&[0.0; 4])))
     });
     group.finish();
 
