@@ -8,51 +8,13 @@
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
 
+use counting_alloc::allocations;
 use recede::model::{Discretized, Integrator, Unicycle};
 use recede::ocp::{Bounds, Ocp, TrackingOcp};
 use recede::solver::{Solver, SolverSettings};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    // Const-initialised and without a destructor, so reading it never allocates.
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-/// Counts one allocation of the calling thread.
-fn count() {
-    ALLOCATIONS.with(|c| c.set(c.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations made by `f` on this thread.
-fn allocations(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.with(Cell::get);
-    f();
-    ALLOCATIONS.with(Cell::get) - before
-}
 
 fn check<P: Ocp<NX, NU>, const NX: usize, const NU: usize>(ocp: &P, x: [f64; NX]) {
     let mut solver =
@@ -91,4 +53,11 @@ fn solves_do_not_allocate() {
     ocp.control_bounds = Bounds::new([-0.6, -0.785], [0.6, 0.785]);
     check(&ocp, [0.0; 3]);
     check(&cart_pendulum::swing_up(), cart_pendulum::X0);
+}
+
+#[test]
+fn the_counting_allocator_sees_an_allocation() {
+    // Without this the zero counts above would pass with an allocator that counts nothing.
+    let count = allocations(|| drop(std::hint::black_box(vec![1u8; 16])));
+    assert!(count >= 1, "{count}");
 }

@@ -5,41 +5,15 @@
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
 #[path = "common/seed_mpc.rs"]
 mod seed_mpc;
 
+use counting_alloc::allocations;
 use recede::model::Discretized;
 use recede::ocp::{CircleObstacle, Ocp, TrackingOcp};
-use recede::solver::{HessianMode, SolveStatus, Solver, SolverSettings};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-struct Counting;
-
-thread_local! {
-    // Const-initialised and without a destructor, so reading it never allocates.
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use recede::solver::{HessianMode, RealTimeStep, SolveStatus, Solver, SolverSettings};
 
 type Pendulum = TrackingOcp<Discretized<cart_pendulum::CartPendulum>, 4, 1>;
 
@@ -212,6 +186,25 @@ fn a_large_state_change_is_cut_inside_the_bound() {
     }
 }
 
+/// One real-time iteration of a closed loop at the measured state `x`: after the first
+/// step (`shifted`), the shifted plan's first state is the prediction it is prepared for.
+fn real_time_step<F, const NX: usize, const NU: usize>(
+    solver: &mut Solver<NX, NU>,
+    ocp: &mut TrackingOcp<F, NX, NU>,
+    x: [f64; NX],
+    shifted: bool,
+) -> ([f64; NU], RealTimeStep)
+where
+    TrackingOcp<F, NX, NU>: Ocp<NX, NU>,
+{
+    if shifted {
+        ocp.initial_state = solver.iterate().state(0);
+    }
+    solver.prepare_realtime(ocp).expect("prepared");
+    let u = solver.feedback(x).expect("control");
+    (u, solver.finish_realtime().expect("finished"))
+}
+
 /// The closed-loop cost: the sum of the stage costs of the simulated states and controls.
 fn pendulum_loop(hessian: HessianMode, real_time: bool) -> (f64, [f64; 4]) {
     let mut ocp = cart_pendulum::swing_up();
@@ -225,12 +218,7 @@ fn pendulum_loop(hessian: HessianMode, real_time: bool) -> (f64, [f64; 4]) {
             solver.iterate_mut().shift(None);
         }
         let u = if real_time {
-            if step > 0 {
-                ocp.initial_state = solver.iterate().state(0);
-            }
-            solver.prepare_realtime(&ocp).expect("prepared");
-            let u = solver.feedback(x).expect("control");
-            let done = solver.finish_realtime().expect("finished");
+            let (u, done) = real_time_step(&mut solver, &mut ocp, x, step > 0);
             assert!(done.error.is_finite());
             u
         } else {
@@ -288,12 +276,8 @@ fn seed_loop(
             solver.iterate_mut().shift(None);
         }
         let u = if real_time {
-            if step > 0 {
-                ocp.initial_state = solver.iterate().state(0);
-            }
-            solver.prepare_realtime(&ocp).expect("prepared");
-            let u = solver.feedback(x).expect("control");
-            alphas.push(solver.finish_realtime().expect("finished").alpha_primal);
+            let (u, done) = real_time_step(&mut solver, &mut ocp, x, step > 0);
+            alphas.push(done.alpha_primal);
             u
         } else {
             ocp.initial_state = x;
@@ -368,11 +352,12 @@ fn real_time_steps_allocate_nothing() {
             solver.iterate_mut().shift(None);
             ocp.initial_state = solver.iterate().state(0);
         }
-        let before = ALLOCATIONS.with(Cell::get);
-        solver.prepare_realtime(&ocp).expect("prepared");
-        let u = solver.feedback(x).expect("control");
-        solver.finish_realtime().expect("finished");
-        let count = ALLOCATIONS.with(Cell::get) - before;
+        let mut u = [0.0];
+        let count = allocations(|| {
+            solver.prepare_realtime(&ocp).expect("prepared");
+            u = solver.feedback(x).expect("control");
+            solver.finish_realtime().expect("finished");
+        });
         assert_eq!(count, 0, "allocations in real-time step {step}");
         x = ocp.model.step(&x, &u);
     }
@@ -412,4 +397,11 @@ fn failures_are_statuses_with_a_fallback() {
         small.prepare_realtime(&ocp),
         Err(SolveStatus::InvalidProblem)
     );
+}
+
+#[test]
+fn the_counting_allocator_sees_an_allocation() {
+    // Without this the zero counts above would pass with an allocator that counts nothing.
+    let count = allocations(|| drop(std::hint::black_box(vec![1u8; 16])));
+    assert!(count >= 1, "{count}");
 }
