@@ -2,6 +2,8 @@
 //! oracle): the affine step's complementarity chooses `mu`, and a KKT-error test falls back
 //! to the monotone rule when the free `mu` stops making progress.
 
+use super::bounds::{BoxBlock, Inverses};
+use super::kkt::path_condensed;
 use super::*;
 
 /// How many past KKT errors the progress test compares against (IPOPT's
@@ -135,26 +137,24 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         for k in 0..=n {
             let st = &self.stages[k];
             if st.bounded_x {
-                for i in 0..NX {
-                    let dv = st.dx[i];
-                    if st.lo_x[i].is_finite() {
-                        push(it.x[k][i] - st.lo_x[i], dv, it.zl_x[k][i], st.dzl_x[i]);
-                    }
-                    if st.hi_x[i].is_finite() {
-                        push(st.hi_x[i] - it.x[k][i], -dv, it.zu_x[k][i], st.dzu_x[i]);
-                    }
-                }
+                let block = BoxBlock {
+                    lo: &st.lo_x,
+                    hi: &st.hi_x,
+                    value: &it.x[k],
+                    zl: &it.zl_x[k],
+                    zu: &it.zu_x[k],
+                };
+                block.with_steps(&st.dx, (&st.dzl_x, &st.dzu_x), &mut push);
             }
             if k < n && st.bounded_u {
-                for i in 0..NU {
-                    let dv = st.du[i];
-                    if st.lo_u[i].is_finite() {
-                        push(it.u[k][i] - st.lo_u[i], dv, it.zl_u[k][i], st.dzl_u[i]);
-                    }
-                    if st.hi_u[i].is_finite() {
-                        push(st.hi_u[i] - it.u[k][i], -dv, it.zu_u[k][i], st.dzu_u[i]);
-                    }
-                }
+                let block = BoxBlock {
+                    lo: &st.lo_u,
+                    hi: &st.hi_u,
+                    value: &it.u[k],
+                    zl: &it.zl_u[k],
+                    zu: &it.zu_u[k],
+                };
+                block.with_steps(&st.du, (&st.dzl_u, &st.dzu_u), &mut push);
             }
         }
         for j in 0..(n + 1) * m {
@@ -181,22 +181,26 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             st.qv = st.grad_x;
             st.rv = st.grad_u;
             if st.bounded_x {
-                st.qv += (st.inv_hi_x - st.inv_lo_x) * mu;
+                let x_block = Inverses {
+                    lo: &st.inv_lo_x,
+                    hi: &st.inv_hi_x,
+                    zl: &it.zl_x[k],
+                    zu: &it.zu_x[k],
+                };
+                x_block.condense_gradient(mu, &mut st.qv);
             }
             if k < n && st.bounded_u {
-                st.rv += (st.inv_hi_u - st.inv_lo_u) * mu;
+                let u_block = Inverses {
+                    lo: &st.inv_lo_u,
+                    hi: &st.inv_hi_u,
+                    zl: &it.zl_u[k],
+                    zu: &it.zu_u[k],
+                };
+                u_block.condense_gradient(mu, &mut st.rv);
             }
             for i in 0..m {
                 let j = k * m + i;
-                let (sigma, corrected) = elastic_terms(
-                    self.path.g[j],
-                    it.s[j],
-                    it.e[j],
-                    it.z[j],
-                    self.settings.path_penalty,
-                    mu,
-                );
-                let weight = it.z[j] + sigma * corrected;
+                let (_, weight) = path_condensed(&self.path, it, j, self.settings.path_penalty, mu);
                 st.qv += self.path.gx[j] * weight;
                 if k < n {
                     st.rv += self.path.gu[j] * weight;

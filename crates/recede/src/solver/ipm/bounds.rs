@@ -76,6 +76,28 @@ impl<const D: usize> BoxBlock<'_, D> {
     }
 }
 
+impl<const D: usize> BoxBlock<'_, D> {
+    /// Calls `push(distance, its step, multiplier, its step)` for each finite bound, for
+    /// the primal `step` and the multipliers' steps `dzl`, `dzu` (the distance to an upper
+    /// bound moves by `-step`).
+    #[inline(always)]
+    pub fn with_steps(
+        &self,
+        step: &SVector<f64, D>,
+        (dzl, dzu): (&SVector<f64, D>, &SVector<f64, D>),
+        push: &mut impl FnMut(f64, f64, f64, f64),
+    ) {
+        for i in 0..D {
+            if self.lo[i].is_finite() {
+                push(self.value[i] - self.lo[i], step[i], self.zl[i], dzl[i]);
+            }
+            if self.hi[i].is_finite() {
+                push(self.hi[i] - self.value[i], -step[i], self.zu[i], dzu[i]);
+            }
+        }
+    }
+}
+
 /// One block's inverse distances to its bounds (0 for an infinite bound, whose multiplier
 /// is 0 too, so that it drops out of every barrier term without a branch).
 #[derive(Clone, Copy)]
@@ -93,6 +115,15 @@ impl<const D: usize> Inverses<'_, D> {
     pub fn condense(&self, mu: f64, hess: &mut SMatrix<f64, D, D>, grad: &mut SVector<f64, D>) {
         for i in 0..D {
             hess[(i, i)] += self.zl[i] * self.lo[i] + self.zu[i] * self.hi[i];
+        }
+        self.condense_gradient(mu, grad);
+    }
+
+    /// The gradient half of [`Inverses::condense`]: `-+ mu / d` (the Hessian's terms do not
+    /// depend on `mu`, so a second barrier parameter needs only this).
+    #[inline(always)]
+    pub fn condense_gradient(&self, mu: f64, grad: &mut SVector<f64, D>) {
+        for i in 0..D {
             grad[i] += mu * (self.hi[i] - self.lo[i]);
         }
     }

@@ -126,17 +126,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             }
             for i in 0..m {
                 let j = k * m + i;
-                let (sigma, corrected) = elastic_terms(
-                    self.path.g[j],
-                    it.s[j],
-                    it.e[j],
-                    it.z[j],
-                    self.settings.path_penalty,
-                    mu,
-                );
+                let (sigma, weight) =
+                    path_condensed(&self.path, it, j, self.settings.path_penalty, mu);
                 let gx = self.path.gx[j];
                 let gu = self.path.gu[j];
-                let weight = it.z[j] + sigma * corrected;
                 st.qq += gx * gx.transpose() * sigma;
                 st.qv += gx * weight;
                 if k < n {
@@ -248,4 +241,18 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             step_norm,
         }
     }
+}
+
+/// Path constraint `j`'s condensed barrier terms for `mu`: its curvature weight `sigma`
+/// (for `g' sigma g` in the Hessian) and its gradient weight (for `g' weight`).
+#[inline(always)]
+pub(super) fn path_condensed<const NX: usize, const NU: usize>(
+    path: &PathWork<NX, NU>,
+    it: &Iterate<NX, NU>,
+    j: usize,
+    rho: f64,
+    mu: f64,
+) -> (f64, f64) {
+    let (sigma, corrected) = elastic_terms(path.g[j], it.s[j], it.e[j], it.z[j], rho, mu);
+    (sigma, it.z[j] + sigma * corrected)
 }
