@@ -1,35 +1,14 @@
 //! Evaluating an equation model allocates nothing: the register file lives on the stack.
-//! Counted with a global allocator that tallies allocations on this thread.
+//! Counted with the shared counting allocator (`common/counting_alloc.rs`), this thread only.
 
 use num_dual::{Dual2SVec64, HyperDualSVec64};
 use recede::model::equations::{EquationDynamics, EquationModelSpec, Equations};
 use recede::model::Dynamics;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 
-struct Counting;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
 
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(|c| c.get())
-}
+use counting_alloc::allocations;
 
 #[test]
 fn evaluation_does_not_allocate() {
@@ -61,16 +40,18 @@ fn evaluation_does_not_allocate() {
         std::array::from_fn(|i| HyperDualSVec64::from_re(x[i]).derivative1(i));
     let um = [HyperDualSVec64::<4, 1>::from_re(1.5).derivative2(0)];
     let mut sum = 0.0;
-    let before = allocations();
-    for _ in 0..100 {
-        sum += model.rhs(&x, &[1.5])[2];
-        sum += model.rhs(&xd, &ud)[3].re;
-        sum += model.rhs(&xm, &um)[2].re;
-    }
-    let after = allocations();
+    let count = allocations(|| {
+        for _ in 0..100 {
+            sum += model.rhs(&x, &[1.5])[2];
+            sum += model.rhs(&xd, &ud)[3].re;
+            sum += model.rhs(&xm, &um)[2].re;
+        }
+    });
     assert!(sum.is_finite());
-    assert_eq!(after - before, 0, "allocations during 300 evaluations");
+    assert_eq!(count, 0, "allocations during 300 evaluations");
     // The counter does count: building a model allocates.
-    let _again = EquationDynamics::<4, 1>::new(&spec).unwrap();
-    assert!(allocations() > after);
+    let building = allocations(|| {
+        let _again = EquationDynamics::<4, 1>::new(&spec).unwrap();
+    });
+    assert!(building > 0, "building a model counted no allocation");
 }
