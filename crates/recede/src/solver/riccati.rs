@@ -1,6 +1,7 @@
 //! The Newton step of the barrier subproblem as a backward Riccati recursion and a forward
 //! rollout over the stages (the Newton step is an equality-constrained LQ problem).
 
+use crate::ocp::StageHessian;
 use nalgebra::{SMatrix, SVector};
 
 /// One stage's condensed Newton data, its Riccati factors and its step.
@@ -19,12 +20,10 @@ pub(crate) struct StageWork<const NX: usize, const NU: usize> {
     pub hux: SMatrix<f64, NU, NX>,
     pub huu: SMatrix<f64, NU, NU>,
     /// The cost's own Hessian (without the dynamics' and constraints' curvature), when
-    /// the problem supplies it: the fallback when the exact Hessian is not convex.
-    pub cost_hessian: Option<(
-        SMatrix<f64, NX, NX>,
-        SMatrix<f64, NU, NX>,
-        SMatrix<f64, NU, NU>,
-    )>,
+    /// the problem supplies it (`has_cost_hessian`): the fallback when the exact Hessian is
+    /// not convex.
+    pub cost_hessian: StageHessian<NX, NU>,
+    pub has_cost_hessian: bool,
     // Box bounds of this stage.
     pub lo_x: SVector<f64, NX>,
     pub hi_x: SVector<f64, NX>,
@@ -81,7 +80,8 @@ impl<const NX: usize, const NU: usize> Default for StageWork<NX, NU> {
             hxx: SMatrix::zeros(),
             hux: SMatrix::zeros(),
             huu: SMatrix::zeros(),
-            cost_hessian: None,
+            cost_hessian: StageHessian::default(),
+            has_cost_hessian: false,
             lo_x: SVector::repeat(f64::NEG_INFINITY),
             hi_x: SVector::repeat(f64::INFINITY),
             lo_u: SVector::repeat(f64::NEG_INFINITY),

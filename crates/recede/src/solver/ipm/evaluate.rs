@@ -57,78 +57,83 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 } else {
                     None
                 };
-                let mut d = match (mode, dynamics) {
-                    (_, Some(dd)) => {
-                        let mut h = StageHessian::default();
-                        let gn = mode == HessianMode::GaussNewton
-                            && problem.gauss_newton_stage(k, &x, &u, &mut h);
-                        let (hxx, hux, huu) = if gn {
-                            (h.xx, h.ux, h.uu)
-                        } else if mode == HessianMode::GaussNewton {
-                            (cd.hessian.xx, cd.hessian.ux, cd.hessian.uu)
-                        } else {
-                            (
-                                dd.hxx + cd.hessian.xx,
-                                dd.hux + cd.hessian.ux,
-                                dd.huu + cd.hessian.uu,
-                            )
-                        };
-                        StageDerivatives {
-                            f: dd.f,
-                            a: dd.a,
-                            b: dd.b,
-                            cost: cd.value,
-                            gx: cd.grad_x,
-                            gu: cd.grad_u,
-                            hxx,
-                            hux,
-                            huu,
-                        }
-                    }
-                    (HessianMode::Exact, None) => {
-                        stage_second_order(problem, k, &x, &u, &lam_next_v, !own_cost)
-                    }
-                    (HessianMode::GaussNewton, None) => {
-                        let mut d = stage_first_order(problem, k, &x, &u, !own_cost);
-                        let mut h = StageHessian::default();
-                        if problem.gauss_newton_stage(k, &x, &u, &mut h) {
-                            d.hxx = h.xx;
-                            d.hux = h.ux;
-                            d.huu = h.uu;
-                        } else if own_cost {
-                            d.hxx = cd.hessian.xx;
-                            d.hux = cd.hessian.ux;
-                            d.huu = cd.hessian.uu;
-                        } else {
-                            let so = second_order(&StageCost { problem, k }, &x, &u);
-                            d.hxx = so.hxx;
-                            d.hux = so.hux;
-                            d.huu = so.huu;
-                        }
-                        d
-                    }
-                };
-                if own_cost && dynamics.is_none() {
-                    d.cost = cd.value;
-                    d.gx = cd.grad_x;
-                    d.gu = cd.grad_u;
-                    if mode == HessianMode::Exact {
-                        d.hxx += cd.hessian.xx;
-                        d.hux += cd.hessian.ux;
-                        d.huu += cd.hessian.uu;
-                    }
+                st.has_cost_hessian = own_cost;
+                if own_cost {
+                    // Block by block: the whole struct at once is a `memcpy` call.
+                    st.cost_hessian.xx = cd.hessian.xx;
+                    st.cost_hessian.ux = cd.hessian.ux;
+                    st.cost_hessian.uu = cd.hessian.uu;
                 }
-                st.f = d.f;
-                st.a = d.a;
-                st.b = d.b;
-                st.c = d.f - x_next;
-                st.cost = d.cost;
-                st.grad_x = d.gx;
-                st.grad_u = d.gu;
-                st.hxx = d.hxx;
-                st.hux = d.hux;
-                st.huu = d.huu;
-                st.cost_hessian = own_cost.then_some((cd.hessian.xx, cd.hessian.ux, cd.hessian.uu));
+                if let Some(dd) = dynamics {
+                    // The problem's own derivatives (the common case), written straight
+                    // into the stage: the intermediate copies of these blocks (and of the
+                    // cost Hessian as one struct) were 3.5 % of the seed run's
+                    // instructions, in `memcpy`.
+                    st.f = dd.f;
+                    st.a = dd.a;
+                    st.b = dd.b;
+                    st.c = dd.f - x_next;
+                    st.cost = cd.value;
+                    st.grad_x = cd.grad_x;
+                    st.grad_u = cd.grad_u;
+                    let mut h = StageHessian::default();
+                    if mode == HessianMode::GaussNewton
+                        && problem.gauss_newton_stage(k, &x, &u, &mut h)
+                    {
+                        (st.hxx, st.hux, st.huu) = (h.xx, h.ux, h.uu);
+                    } else if mode == HessianMode::GaussNewton {
+                        (st.hxx, st.hux, st.huu) = (cd.hessian.xx, cd.hessian.ux, cd.hessian.uu);
+                    } else {
+                        st.hxx = dd.hxx + cd.hessian.xx;
+                        st.hux = dd.hux + cd.hessian.ux;
+                        st.huu = dd.huu + cd.hessian.uu;
+                    }
+                } else {
+                    let mut d = match mode {
+                        HessianMode::Exact => {
+                            stage_second_order(problem, k, &x, &u, &lam_next_v, !own_cost)
+                        }
+                        HessianMode::GaussNewton => {
+                            let mut d = stage_first_order(problem, k, &x, &u, !own_cost);
+                            let mut h = StageHessian::default();
+                            if problem.gauss_newton_stage(k, &x, &u, &mut h) {
+                                d.hxx = h.xx;
+                                d.hux = h.ux;
+                                d.huu = h.uu;
+                            } else if own_cost {
+                                d.hxx = cd.hessian.xx;
+                                d.hux = cd.hessian.ux;
+                                d.huu = cd.hessian.uu;
+                            } else {
+                                let so = second_order(&StageCost { problem, k }, &x, &u);
+                                d.hxx = so.hxx;
+                                d.hux = so.hux;
+                                d.huu = so.huu;
+                            }
+                            d
+                        }
+                    };
+                    if own_cost {
+                        d.cost = cd.value;
+                        d.gx = cd.grad_x;
+                        d.gu = cd.grad_u;
+                        if mode == HessianMode::Exact {
+                            d.hxx += cd.hessian.xx;
+                            d.hux += cd.hessian.ux;
+                            d.huu += cd.hessian.uu;
+                        }
+                    }
+                    st.f = d.f;
+                    st.a = d.a;
+                    st.b = d.b;
+                    st.c = d.f - x_next;
+                    st.cost = d.cost;
+                    st.grad_x = d.gx;
+                    st.grad_u = d.gu;
+                    st.hxx = d.hxx;
+                    st.hux = d.hux;
+                    st.huu = d.huu;
+                }
                 if m > 0 {
                     constraint_jacobians(
                         problem,
@@ -218,7 +223,14 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 st.grad_u = SVector::zeros();
                 st.hux = SMatrix::zeros();
                 st.huu = SMatrix::zeros();
-                st.cost_hessian = (m == 0).then_some((st.hxx, st.hux, st.huu));
+                st.has_cost_hessian = m == 0;
+                if m == 0 {
+                    st.cost_hessian = StageHessian {
+                        xx: st.hxx,
+                        ux: st.hux,
+                        uu: st.huu,
+                    };
+                }
             }
             let zero = st.cost * 0.0
                 + zeroed(st.f.iter())

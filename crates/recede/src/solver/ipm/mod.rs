@@ -19,7 +19,7 @@ mod work;
 
 use super::derivatives::{
     constraint_jacobians, second_order, second_order_x, stage_first_order, stage_second_order,
-    ConstraintLagrangian, StageCost, StageDerivatives, TerminalCost, TerminalLagrangian,
+    ConstraintLagrangian, StageCost, TerminalCost, TerminalLagrangian,
 };
 use super::riccati::{backward, backward_vector, forward, StageWork};
 use super::{
@@ -375,8 +375,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         if fallback && !backward(&mut self.stages, n, 0.0, free) {
             *count += 1;
             for st in &mut self.stages[..=n] {
-                if let Some((xx, ux, uu)) = st.cost_hessian {
-                    (st.hxx, st.hux, st.huu) = (xx, ux, uu);
+                if st.has_cost_hessian {
+                    let h = st.cost_hessian;
+                    (st.hxx, st.hux, st.huu) = (h.xx, h.ux, h.uu);
                 }
             }
             self.condense(n, mu, free);
