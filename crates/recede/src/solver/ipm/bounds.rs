@@ -17,6 +17,9 @@ pub(super) struct BoxBlock<'a, const D: usize> {
     pub zu: &'a SVector<f64, D>,
 }
 
+/// `1 + 4 eps`: the margin by which a product test of a step limit errs toward dividing.
+const SAFE: f64 = 1.0 + 4.0 * f64::EPSILON;
+
 /// Running sums of the complementarity pass.
 pub(super) struct Products<F: FnMut(f64)> {
     /// Receives every product `distance * multiplier`.
@@ -39,8 +42,20 @@ impl StepLimits {
     /// Fraction to the boundary: `value + a step >= (1 - tau) value`.
     #[inline(always)]
     pub fn limit(tau: f64, a: &mut f64, value: f64, step: f64) {
-        if step < 0.0 {
+        // The division only where the limit may bind (`tau value < a |step|`, with a
+        // margin of a few rounding errors so that the `min` keeps the exact result): most
+        // steps toward a bound are far from binding.
+        if step < 0.0 && tau * value < -*a * step * SAFE {
             *a = a.min(-tau * value / step);
+        }
+    }
+
+    /// The same for a relative step `r = step / value` (`value + a step >= (1 - tau) value`
+    /// is `a <= -tau / r` for `r < 0`).
+    #[inline(always)]
+    pub fn limit_relative(tau: f64, a: &mut f64, r: f64) {
+        if r < 0.0 && tau < -*a * r * SAFE {
+            *a = a.min(-tau / r);
         }
     }
 }
@@ -148,14 +163,8 @@ impl<const D: usize> Inverses<'_, D> {
             dzu[i] = mu * iu - zu + zu * iu * dv;
             out.slope += mu * dv * (iu - il);
             // The distances move by `dv` and `-dv`: relative steps `dv / d`, `-dv / d`.
-            let rl = dv * il;
-            if rl < 0.0 {
-                out.alpha_primal = out.alpha_primal.min(-tau / rl);
-            }
-            let ru = -dv * iu;
-            if ru < 0.0 {
-                out.alpha_primal = out.alpha_primal.min(-tau / ru);
-            }
+            StepLimits::limit_relative(tau, &mut out.alpha_primal, dv * il);
+            StepLimits::limit_relative(tau, &mut out.alpha_primal, -dv * iu);
             StepLimits::limit(tau, &mut out.alpha_dual, zl, dzl[i]);
             StepLimits::limit(tau, &mut out.alpha_dual, zu, dzu[i]);
         }

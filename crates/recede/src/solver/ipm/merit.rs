@@ -162,8 +162,20 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut primal_norm = 0.0_f64;
         let m = self.num_path;
         let it = &mut self.iterate;
-        let clamp =
-            |z: f64, d: f64| -> f64 { z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d)) };
+        // `z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d))`, decided by products:
+        // the safeguard rarely binds, and its two divisions per bound were most of this
+        // pass's time. A NaN still comes out as the upper limit.
+        let (upper, lower) = (KAPPA_SIGMA * mu, mu / KAPPA_SIGMA);
+        let clamp = |z: f64, d: f64| -> f64 {
+            let p = z * d;
+            if p >= lower && p <= upper {
+                z
+            } else if p < lower {
+                mu / (KAPPA_SIGMA * d)
+            } else {
+                upper / d
+            }
+        };
         for k in 0..=n {
             let st = &self.stages[k];
             it.x[k] += st.dx * alpha;
