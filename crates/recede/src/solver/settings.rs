@@ -11,8 +11,12 @@ pub enum HessianMode {
     /// Gauss-Newton: the problem's least-squares Hessian of the cost
     /// ([`crate::ocp::Ocp::gauss_newton_stage`]), with the curvature of the dynamics and of
     /// the path constraints dropped. Positive semidefinite by construction, cheaper per
-    /// iteration, but only linearly convergent: good for estimation problems (small
-    /// residuals, small costates), slow for an MPC far from its reference.
+    /// iteration, but only linearly convergent, and the slower the smaller the kept Hessian
+    /// is against the dropped curvature. The pendulum swing-up converges with it in 29
+    /// iterations (23 exact). A cold seed MPC, with its small control weight 0.05, reaches
+    /// the optimum's objective but not the tolerance in 200 iterations (17 exact), and with
+    /// a weight of 50 takes 55 (7 exact). The presets' MHE takes more iterations with it
+    /// than with the exact Hessian, not fewer.
     GaussNewton,
 }
 
