@@ -43,8 +43,7 @@ impl StepLimits {
     #[inline(always)]
     pub fn limit(tau: f64, a: &mut f64, value: f64, step: f64) {
         // The division only where the limit may bind (`tau value < a |step|`, with a
-        // margin of a few rounding errors so that the `min` keeps the exact result): most
-        // steps toward a bound are far from binding.
+        // margin of a few rounding errors so that the `min` keeps the exact result).
         if step < 0.0 && tau * value < -*a * step * SAFE {
             *a = a.min(-tau * value / step);
         }

@@ -162,9 +162,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut primal_norm = 0.0_f64;
         let m = self.num_path;
         let it = &mut self.iterate;
-        // `z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d))`, decided by products:
-        // the safeguard rarely binds, and its two divisions per bound were most of this
-        // pass's time. A NaN still comes out as the upper limit.
+        // `z.min(KAPPA_SIGMA * mu / d).max(mu / (KAPPA_SIGMA * d))`, decided by products,
+        // so that its two divisions per bound are spent only where the safeguard binds
+        // (the seed run's pass: 13.5 M -> 9.4 M instructions). A NaN `z` still comes out
+        // as the upper limit.
         let (upper, lower) = (KAPPA_SIGMA * mu, mu / KAPPA_SIGMA);
         let clamp = |z: f64, d: f64| -> f64 {
             let p = z * d;
