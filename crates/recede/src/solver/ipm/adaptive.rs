@@ -2,7 +2,7 @@
 //! oracle): the affine step's complementarity chooses `mu`, and a KKT-error test falls back
 //! to the monotone rule when the free `mu` stops making progress.
 
-use super::bounds::{BoxBlock, Inverses};
+use super::bounds::BoxBlock;
 use super::kkt::path_condensed;
 use super::*;
 
@@ -180,23 +180,13 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let st = &mut self.stages[k];
             st.qv = st.grad_x;
             st.rv = st.grad_u;
+            // The barrier gradient `mu (1/d_hi - 1/d_lo)`; its Hessian terms do not depend
+            // on `mu` and stay as condensed.
             if st.bounded_x {
-                let x_block = Inverses {
-                    lo: &st.inv_lo_x,
-                    hi: &st.inv_hi_x,
-                    zl: &it.zl_x[k],
-                    zu: &it.zu_x[k],
-                };
-                x_block.condense_gradient(mu, &mut st.qv);
+                st.qv += (st.inv_hi_x - st.inv_lo_x) * mu;
             }
             if k < n && st.bounded_u {
-                let u_block = Inverses {
-                    lo: &st.inv_lo_u,
-                    hi: &st.inv_hi_u,
-                    zl: &it.zl_u[k],
-                    zu: &it.zu_u[k],
-                };
-                u_block.condense_gradient(mu, &mut st.rv);
+                st.rv += (st.inv_hi_u - st.inv_lo_u) * mu;
             }
             for i in 0..m {
                 let j = k * m + i;

@@ -129,15 +129,6 @@ impl<const D: usize> Inverses<'_, D> {
     pub fn condense(&self, mu: f64, hess: &mut SMatrix<f64, D, D>, grad: &mut SVector<f64, D>) {
         for i in 0..D {
             hess[(i, i)] += self.zl[i] * self.lo[i] + self.zu[i] * self.hi[i];
-        }
-        self.condense_gradient(mu, grad);
-    }
-
-    /// The gradient half of [`Inverses::condense`]: `-+ mu / d` (the Hessian's terms do not
-    /// depend on `mu`, so a second barrier parameter needs only this).
-    #[inline(always)]
-    pub fn condense_gradient(&self, mu: f64, grad: &mut SVector<f64, D>) {
-        for i in 0..D {
             grad[i] += mu * (self.hi[i] - self.lo[i]);
         }
     }

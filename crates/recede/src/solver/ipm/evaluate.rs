@@ -76,17 +76,21 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                     st.cost = cd.value;
                     st.grad_x = cd.grad_x;
                     st.grad_u = cd.grad_u;
-                    let mut h = StageHessian::default();
-                    if mode == HessianMode::GaussNewton
-                        && problem.gauss_newton_stage(k, &x, &u, &mut h)
-                    {
-                        (st.hxx, st.hux, st.huu) = (h.xx, h.ux, h.uu);
-                    } else if mode == HessianMode::GaussNewton {
-                        (st.hxx, st.hux, st.huu) = (cd.hessian.xx, cd.hessian.ux, cd.hessian.uu);
-                    } else {
-                        st.hxx = dd.hxx + cd.hessian.xx;
-                        st.hux = dd.hux + cd.hessian.ux;
-                        st.huu = dd.huu + cd.hessian.uu;
+                    match mode {
+                        HessianMode::Exact => {
+                            st.hxx = dd.hxx + cd.hessian.xx;
+                            st.hux = dd.hux + cd.hessian.ux;
+                            st.huu = dd.huu + cd.hessian.uu;
+                        }
+                        HessianMode::GaussNewton => {
+                            let mut h = StageHessian::default();
+                            if problem.gauss_newton_stage(k, &x, &u, &mut h) {
+                                (st.hxx, st.hux, st.huu) = (h.xx, h.ux, h.uu);
+                            } else {
+                                (st.hxx, st.hux, st.huu) =
+                                    (cd.hessian.xx, cd.hessian.ux, cd.hessian.uu);
+                            }
+                        }
                     }
                 } else {
                     let mut d = match mode {
