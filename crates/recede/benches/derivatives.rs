@@ -14,7 +14,11 @@
 //!   (tangents over all inputs) and once in reverse (first-order adjoints), the weighted
 //!   Hessian summed over the nodes with second partials; `no weights`: the same call with
 //!   all weights zero (a Gauss-Newton iteration: the forward sweep only);
-//! - `hand-written`: the unicycle's own derivatives (through the RK4 propagation for RK4).
+//! - `hand-written`: the unicycle's own derivatives (through the RK4 propagation for RK4);
+//! - `generated`: the right-hand side's derivatives as straight-line code written by
+//!   `recede::model::codegen` (`support/cart_pendulum_derivatives.rs`,
+//!   `tests/common/unicycle_derivatives.rs`), through the same propagation as hand-written
+//!   ones.
 //!
 //! 2026-12-21, the Hessian summed over the curved nodes instead of a forward-over-reverse
 //! sweep, no Hessian work without weights, the operand order checked at each push: one
@@ -163,6 +167,27 @@ fn whole_step_ad<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
     out
 }
 
+include!("../tests/common/unicycle_derivatives.rs");
+
+/// The unicycle with the derivatives generated from its right-hand side.
+#[derive(Clone, Copy)]
+struct GeneratedUnicycle;
+
+impl Dynamics<3, 2> for GeneratedUnicycle {
+    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
+        Unicycle.rhs(x, u)
+    }
+
+    fn rhs_derivatives(
+        &self,
+        x: &[f64; 3],
+        u: &[f64; 2],
+        w: &[f64; 3],
+    ) -> Option<recede::model::RhsDerivatives<3, 2>> {
+        Some(plain_unicycle_derivatives(x, u, w))
+    }
+}
+
 fn derivatives(c: &mut Criterion) {
     let (x, u, w) = ([0.1, 2.9, 0.3, -0.4], [12.0], [1.5, -2.0, 0.7, 0.3]);
     let d = Discretized::new(
@@ -184,6 +209,14 @@ fn derivatives(c: &mut Criterion) {
     group.bench_function("step tape, no weights", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&[0.0; 4])))
     });
+    let generated = Discretized::new(
+        cart_pendulum::GeneratedCartPendulum,
+        cart_pendulum::DT,
+        Integrator::Rk4,
+    );
+    group.bench_function("generated", |b| {
+        b.iter(|| generated.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
     group.finish();
 
     let d = Discretized::new(
@@ -198,12 +231,21 @@ fn derivatives(c: &mut Criterion) {
     group.bench_function("step tape", |b| {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
     });
+    let generated = Discretized::new(
+        cart_pendulum::GeneratedCartPendulum,
+        cart_pendulum::DT,
+        Integrator::Euler,
+    );
+    group.bench_function("generated", |b| {
+        b.iter(|| generated.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
     group.finish();
 
     let (x, u, w) = ([0.3, -0.2, 0.4], [0.5, 0.2], [1.5, -2.0, 0.7]);
     for integrator in [Integrator::Euler, Integrator::Rk4] {
         let plain = Discretized::new(PlainUnicycle, 0.1, integrator);
         let own = Discretized::new(Unicycle, 0.1, integrator);
+        let generated = Discretized::new(GeneratedUnicycle, 0.1, integrator);
         let mut group = c.benchmark_group(format!("unicycle, {integrator:?}"));
         group.bench_function("whole-step AD", |b| {
             b.iter(|| {
@@ -223,6 +265,9 @@ fn derivatives(c: &mut Criterion) {
         });
         group.bench_function("hand-written", |b| {
             b.iter(|| own.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+        });
+        group.bench_function("generated", |b| {
+            b.iter(|| generated.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
         });
         group.finish();
     }

@@ -1,12 +1,14 @@
 //! The acados getting-started problem with recede: swing up the pendulum on a cart.
 //!
 //! ```sh
-//! cargo run --release -p recede --example pendulum [-- --json] [--gauss-newton] [--rti]
+//! cargo run --release -p recede --example pendulum [-- --json] [--gauss-newton] [--rti] [--generated]
 //! ```
 //!
 //! N = 20, Tf = 1 s, one RK4 step per interval, |F| <= 80, x0 = [0, pi, 0, 0], cost
 //! `0.5 dt (x'Qx + u'Ru)` per stage plus `0.5 x_N'Q x_N`, Q = 2 diag(1e3, 1e3, 1e-2, 1e-2),
-//! R = 2e-2 (the model in `support/cart_pendulum.rs`; its derivatives are automatic).
+//! R = 2e-2 (the model in `support/cart_pendulum.rs`; its derivatives are automatic, on the
+//! operation tape, or with `--generated` the code `recede::model::codegen` generated from
+//! it).
 //!
 //! - cold: every state x0, every control 0, solved repeatedly (median solve time);
 //! - closed loop: 100 steps of 50 ms, each a warm-started solve from the simulated state
@@ -32,10 +34,14 @@ mod support {
     pub mod cart_pendulum;
 }
 
-use recede::ocp::Ocp;
+use recede::model::{Discretized, Dynamics};
+use recede::ocp::{Ocp, TrackingOcp};
 use recede::solver::{HessianMode, Solver, SolverSettings};
 use std::time::Instant;
-use support::cart_pendulum::{swing_up, X0};
+use support::cart_pendulum::{swing_up, swing_up_with, GeneratedCartPendulum, X0};
+
+/// The swing-up problem with the pendulum's derivatives on the tape or generated.
+type SwingUp<M> = TrackingOcp<Discretized<M>, 4, 1>;
 
 /// Closed-loop steps (5 s).
 const STEPS: usize = 100;
@@ -67,12 +73,20 @@ fn settings() -> SolverSettings {
 }
 
 fn main() {
+    if std::env::args().any(|a| a == "--generated") {
+        run(swing_up_with(GeneratedCartPendulum));
+    } else {
+        run(swing_up());
+    }
+}
+
+fn run<M: Dynamics<4, 1> + Clone>(problem: SwingUp<M>) {
     let json = std::env::args().any(|a| a == "--json");
     let repeats: usize = std::env::var("REPEATS")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(51);
-    let mut ocp = swing_up();
+    let mut ocp = problem.clone();
     let mut solver = Solver::<4, 1>::new(ocp.horizon(), 0, settings()).expect("settings");
 
     // Cold solves.
@@ -112,7 +126,7 @@ fn main() {
     let cold_med = median(cold_times);
     let rti = std::env::args()
         .any(|a| a == "--rti")
-        .then(|| real_time(&mut solver));
+        .then(|| real_time(&mut solver, &problem));
     if json {
         let rti_json = rti.as_ref().map_or(String::new(), |r| {
             format!(
@@ -179,7 +193,10 @@ struct RealTime {
 
 /// The closed loop in real-time mode, from a converged solve at x0, run `RTI_REPEATS`
 /// times (identical runs) for the timing medians.
-fn real_time(solver: &mut Solver<4, 1>) -> RealTime {
+fn real_time<M: Dynamics<4, 1> + Clone>(
+    solver: &mut Solver<4, 1>,
+    problem: &SwingUp<M>,
+) -> RealTime {
     let repeats: usize = std::env::var("RTI_REPEATS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -194,7 +211,7 @@ fn real_time(solver: &mut Solver<4, 1>) -> RealTime {
         failures: 0,
     };
     for _ in 0..repeats.max(1) {
-        let mut ocp = swing_up();
+        let mut ocp = problem.clone();
         solver.initialize_constant(&ocp, X0, [0.0]);
         let converged = solver.solve(&ocp).status.is_usable();
         let mut x = X0;

@@ -12,25 +12,9 @@ mod cart_pendulum;
 #[path = "common/step_reference.rs"]
 mod step_reference;
 
-use nalgebra::SMatrix;
 use proptest::prelude::*;
 use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar};
-use step_reference::{dual_reference, joint, Branching, PlainUnicycle};
-
-/// Every entry within `1e-12` of the reference, relative to the reference's largest entry.
-fn close<const R: usize, const C: usize>(
-    what: &str,
-    a: &SMatrix<f64, R, C>,
-    reference: &SMatrix<f64, R, C>,
-) -> Result<(), TestCaseError> {
-    let err = (a - reference).amax();
-    let tol = 1e-12 * reference.amax().max(f64::MIN_POSITIVE);
-    prop_assert!(
-        err <= tol,
-        "{what}: error {err:e} above {tol:e}\n{a}\nvs {reference}"
-    );
-    Ok(())
-}
+use step_reference::{close, dual_reference, joint, Branching, PlainUnicycle};
 
 /// The tape's derivatives against dual numbers at `(x, u, w)`, for both rules.
 fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ: usize>(

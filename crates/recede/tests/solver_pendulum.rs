@@ -1,11 +1,12 @@
-//! The acados swing-up of the pendulum on a cart (a user model, derivatives on the tape,
-//! RK4) against CasADi + IPOPT (`reference/cases_pendulum.py`, tol 1e-12, no bound
-//! relaxation): objective, controls and states.
+//! The acados swing-up of the pendulum on a cart (a user model, RK4) against CasADi + IPOPT
+//! (`reference/cases_pendulum.py`, tol 1e-12, no bound relaxation): objective, controls and
+//! states, with the derivatives on the tape and with the code generated from the model.
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
 
-use recede::ocp::Ocp;
+use recede::model::{Discretized, Dynamics};
+use recede::ocp::{Ocp, TrackingOcp};
 use recede::solver::{SolveStatus, Solver, SolverSettings};
 use serde_json::Value;
 
@@ -33,8 +34,18 @@ fn rows(v: &Value) -> Vec<Vec<f64>> {
 
 #[test]
 fn cold_swing_up_matches_ipopt() {
+    matches_ipopt(cart_pendulum::swing_up());
+}
+
+#[test]
+fn cold_swing_up_with_generated_derivatives_matches_ipopt() {
+    matches_ipopt(cart_pendulum::swing_up_with(
+        cart_pendulum::GeneratedCartPendulum,
+    ));
+}
+
+fn matches_ipopt<M: Dynamics<4, 1>>(ocp: TrackingOcp<Discretized<M>, 4, 1>) {
     let r = reference();
-    let ocp = cart_pendulum::swing_up();
     assert_eq!(r["horizon"].as_u64(), Some(ocp.horizon() as u64));
     assert_eq!(r["dt"].as_f64(), Some(cart_pendulum::DT));
     let settings = SolverSettings {

@@ -3,11 +3,14 @@
 //! x0 = [0, pi, 0, 0], cost `0.5 dt (x'Qx + u'Ru)` per stage plus `0.5 x_N'Q x_N`.
 //!
 //! Shared by `examples/pendulum.rs`, `examples/compare.rs`, the benches and the tests
-//! (included with `#[path]`); no derivative is written by hand.
+//! (included with `#[path]`); no derivative is written by hand. [`CartPendulum`] leaves
+//! them to the tape; [`GeneratedCartPendulum`] returns the code that
+//! `recede::model::codegen` generated from it (`cart_pendulum_derivatives.rs`, kept up to
+//! date by `tests/codegen.rs`).
 
 #![allow(dead_code)]
 
-use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar};
+use recede::model::{lift, Discretized, Dynamics, Integrator, RhsDerivatives, Scalar};
 use recede::ocp::{Bounds, TrackingOcp};
 
 /// Cart mass (kg).
@@ -54,9 +57,43 @@ impl Dynamics<4, 1> for CartPendulum {
     }
 }
 
+include!("cart_pendulum_derivatives.rs");
+
+/// [`CartPendulum`] with the derivatives generated from it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GeneratedCartPendulum;
+
+impl Dynamics<4, 1> for GeneratedCartPendulum {
+    fn rhs<S: Scalar>(&self, x: &[S; 4], u: &[S; 1]) -> [S; 4] {
+        CartPendulum.rhs(x, u)
+    }
+
+    fn rhs_derivatives(
+        &self,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        w: &[f64; 4],
+    ) -> Option<RhsDerivatives<4, 1>> {
+        Some(cart_pendulum_derivatives(x, u, w))
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        CartPendulum.state_names()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        CartPendulum.control_names()
+    }
+}
+
 /// The acados swing-up problem as a [`TrackingOcp`] (goal: upright at the origin).
 pub fn swing_up() -> TrackingOcp<Discretized<CartPendulum>, 4, 1> {
-    let model = Discretized::new(CartPendulum, DT, Integrator::Rk4);
+    swing_up_with(CartPendulum)
+}
+
+/// The swing-up with the derivatives of `model` (one of the two forms of the pendulum).
+pub fn swing_up_with<M: Dynamics<4, 1>>(model: M) -> TrackingOcp<Discretized<M>, 4, 1> {
+    let model = Discretized::new(model, DT, Integrator::Rk4);
     let q = [2e3, 2e3, 2e-2, 2e-2];
     let r = 2e-2;
     let mut ocp = TrackingOcp::new(

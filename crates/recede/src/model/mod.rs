@@ -21,6 +21,7 @@
 //! ```
 
 mod angle;
+pub mod codegen;
 mod discrete;
 pub mod equations;
 mod sensors;
@@ -122,6 +123,21 @@ pub struct RhsDerivatives<const NX: usize, const NU: usize> {
     pub hux: SMatrix<f64, NU, NX>,
     /// `sum_i w_i d2 f_i / du2`.
     pub huu: SMatrix<f64, NU, NU>,
+}
+
+impl<const NX: usize, const NU: usize> RhsDerivatives<NX, NU> {
+    /// All zeros: the start of derivatives filled entry by entry (as generated code does).
+    #[inline]
+    pub fn zeros() -> Self {
+        Self {
+            f: SVector::zeros(),
+            fx: SMatrix::zeros(),
+            fu: SMatrix::zeros(),
+            hxx: SMatrix::zeros(),
+            hux: SMatrix::zeros(),
+            huu: SMatrix::zeros(),
+        }
+    }
 }
 
 /// Continuous-time dynamics `xdot = f(x, u)` with `NX` states and `NU` controls.

@@ -7,6 +7,7 @@
 
 use nalgebra::{Const, SMatrix, U1};
 use num_dual::Dual2SVec64;
+use proptest::prelude::*;
 use recede::model::{lift, Discretized, Dynamics, Scalar, StepDerivatives, Unicycle};
 
 /// The unicycle with only its right-hand side: a user model.
@@ -88,4 +89,19 @@ pub fn joint<const NX: usize, const NU: usize, const NZ: usize>(
         }
     }
     (jac, h)
+}
+
+/// Every entry within `1e-12` of the reference, relative to the reference's largest entry.
+pub fn close<const R: usize, const C: usize>(
+    what: &str,
+    a: &SMatrix<f64, R, C>,
+    reference: &SMatrix<f64, R, C>,
+) -> Result<(), TestCaseError> {
+    let err = (a - reference).amax();
+    let tol = 1e-12 * reference.amax().max(f64::MIN_POSITIVE);
+    prop_assert!(
+        err <= tol,
+        "{what}: error {err:e} above {tol:e}\n{a}\nvs {reference}"
+    );
+    Ok(())
 }

@@ -1,5 +1,5 @@
-mod ops;
-mod scalar_impl;
+pub(super) mod ops;
+pub(super) mod scalar_impl;
 mod sensitivity;
 mod step_sweep;
 mod step_tape;

@@ -5,52 +5,85 @@
 
 /// A function of one argument.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Unary {
+pub enum Unary {
+    /// `-x`.
     Neg,
+    /// `|x|` (slope 1 at 0).
     Abs,
+    /// `1 / x`.
     Recip,
     /// `x^n` for `n` other than 0 and 1.
     Powi(i32),
     /// `x^p` for `p` other than 0.
     Powf(f64),
+    /// The square root.
     Sqrt,
+    /// The cube root.
     Cbrt,
+    /// `e^x`.
     Exp,
+    /// `2^x`.
     Exp2,
+    /// `e^x - 1`.
     ExpM1,
+    /// The natural logarithm.
     Ln,
     /// The logarithm in a base.
     Log(f64),
+    /// The base-2 logarithm (its own function: `f64::log2` is not `log(x, 2)` to the bit).
+    Log2,
+    /// The base-10 logarithm (`f64::log10`).
+    Log10,
+    /// `ln(1 + x)`.
     Ln1p,
+    /// The sine.
     Sin,
+    /// The cosine.
     Cos,
+    /// The tangent.
     Tan,
+    /// The arcsine.
     Asin,
+    /// The arccosine.
     Acos,
+    /// The arctangent.
     Atan,
+    /// The hyperbolic sine.
     Sinh,
+    /// The hyperbolic cosine.
     Cosh,
+    /// The hyperbolic tangent.
     Tanh,
+    /// The inverse hyperbolic sine.
     Asinh,
+    /// The inverse hyperbolic cosine.
     Acosh,
+    /// The inverse hyperbolic tangent.
     Atanh,
 }
 
 /// A function of two arguments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Binary {
+pub enum Binary {
+    /// `x + y`.
     Add,
+    /// `x - y`.
     Sub,
+    /// `x * y`.
     Mul,
+    /// `x / y`.
     Div,
+    /// The remainder `x % y`.
     Rem,
     /// `atan2(y, x)` with `y` first.
     Atan2,
 }
 
 /// `(phi(x), phi'(x), phi''(x))`.
-#[inline]
-pub(super) fn unary(op: Unary, x: f64) -> (f64, f64, f64) {
+// Always inlined: generated code calls it with a constant operation, which then folds
+// to that operation's few lines (a call per operation cost more than the arithmetic).
+#[inline(always)]
+pub fn unary(op: Unary, x: f64) -> (f64, f64, f64) {
     match op {
         Unary::Neg => (-x, -1.0, 0.0),
         Unary::Abs => (x.abs(), if x < 0.0 { -1.0 } else { 1.0 }, 0.0),
@@ -95,6 +128,14 @@ pub(super) fn unary(op: Unary, x: f64) -> (f64, f64, f64) {
         Unary::Ln => {
             let r = 1.0 / x;
             (x.ln(), r, -r * r)
+        }
+        Unary::Log2 => {
+            let r = 1.0 / (x * std::f64::consts::LN_2);
+            (x.log2(), r, -r / x)
+        }
+        Unary::Log10 => {
+            let r = 1.0 / (x * std::f64::consts::LN_10);
+            (x.log10(), r, -r / x)
         }
         Unary::Log(base) => {
             let r = 1.0 / (x * base.ln());
@@ -162,8 +203,8 @@ pub(super) fn unary(op: Unary, x: f64) -> (f64, f64, f64) {
 }
 
 /// `(phi(x, y), [phi_x, phi_y, phi_xx, phi_xy, phi_yy])`.
-#[inline]
-pub(super) fn binary(op: Binary, x: f64, y: f64) -> (f64, [f64; 5]) {
+#[inline(always)]
+pub fn binary(op: Binary, x: f64, y: f64) -> (f64, [f64; 5]) {
     match op {
         Binary::Add => (x + y, [1.0, 1.0, 0.0, 0.0, 0.0]),
         Binary::Sub => (x - y, [1.0, -1.0, 0.0, 0.0, 0.0]),

@@ -7,7 +7,10 @@
 //!
 //! - `sin_cos_pair()`: `(sin, cos)` of `self` (one evaluation of both where it can);
 //!
-//! and a field `v`, the value. The invoking module imports `Unary` and `Binary`.
+//! and a field `v`, the value, and `peek()`, the value read to decide something (compared,
+//! its sign taken): `v` for the tapes, which record afresh at every point, while the code
+//! generator's recording notes that the evaluation may branch. The invoking module imports
+//! `Unary` and `Binary`.
 
 /// Implements the arithmetic, comparison and `DualNum` traits for `$($t)*` (generic
 /// parameters `$g`) from its `constant`, `un` and `bin` primitives.
@@ -151,22 +154,22 @@ impl<$($g)*> Add<&$($t)*> for $($t)* {
 
 impl<$($g)*> PartialEq for $($t)* {
     fn eq(&self, o: &Self) -> bool {
-        self.v == o.v
+        self.peek() == o.peek()
     }
 }
 impl<$($g)*> PartialOrd for $($t)* {
     fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        self.v.partial_cmp(&o.v)
+        self.peek().partial_cmp(&o.peek())
     }
 }
 impl<$($g)*> PartialEq<f64> for $($t)* {
     fn eq(&self, o: &f64) -> bool {
-        self.v == *o
+        self.peek() == *o
     }
 }
 impl<$($g)*> PartialOrd<f64> for $($t)* {
     fn partial_cmp(&self, o: &f64) -> Option<std::cmp::Ordering> {
-        self.v.partial_cmp(o)
+        self.peek().partial_cmp(o)
     }
 }
 impl<$($g)*> fmt::Display for $($t)* {
@@ -179,7 +182,7 @@ impl<$($g)*> Zero for $($t)* {
         Self::constant(0.0)
     }
     fn is_zero(&self) -> bool {
-        self.v == 0.0
+        self.peek() == 0.0
     }
 }
 impl<$($g)*> One for $($t)* {
@@ -198,20 +201,20 @@ impl<$($g)*> Signed for $($t)* {
         self.un(Unary::Abs)
     }
     fn abs_sub(&self, o: &Self) -> Self {
-        if self.v <= o.v {
+        if self.peek() <= o.peek() {
             Self::constant(0.0)
         } else {
             *self - *o
         }
     }
     fn signum(&self) -> Self {
-        Self::constant(self.v.signum())
+        Self::constant(self.peek().signum())
     }
     fn is_positive(&self) -> bool {
-        self.v.is_sign_positive()
+        self.peek().is_sign_positive()
     }
     fn is_negative(&self) -> bool {
-        self.v.is_sign_negative()
+        self.peek().is_sign_negative()
     }
 }
 impl<$($g)*> Inv for $($t)* {
@@ -250,7 +253,7 @@ impl<$($g)*> DualStruct for $($t)* {
     type Real = f64;
     type Inner = f64;
     fn re(&self) -> f64 {
-        self.v
+        self.peek()
     }
     fn from_inner(inner: &f64) -> Self {
         Self::constant(*inner)
@@ -294,10 +297,10 @@ impl<$($g)*> DualNum for $($t)* {
         self.un(Unary::Log(base))
     }
     fn log2(&self) -> Self {
-        self.log(2.0)
+        self.un(Unary::Log2)
     }
     fn log10(&self) -> Self {
-        self.log(10.0)
+        self.un(Unary::Log10)
     }
     fn sin_cos(&self) -> (Self, Self) {
         self.sin_cos_pair()
@@ -378,7 +381,7 @@ impl<$($g)*> DualNum for $($t)* {
 
     };
 }
-pub(super) use scalar_impls;
+pub(crate) use scalar_impls;
 
 /// Runs `$body` with the const `$n` bound to the runtime width `$w` (1 to 32).
 macro_rules! with_width {

@@ -134,6 +134,12 @@ impl Rec {
         }
     }
 
+    /// The value, read to decide something (recorded afresh at every point).
+    #[inline]
+    fn peek(&self) -> f64 {
+        self.v
+    }
+
     /// The same node with value `v` and factor `c`.
     #[inline]
     fn affine(self, v: f64, c: f64) -> Self {

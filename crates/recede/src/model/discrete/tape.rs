@@ -73,6 +73,12 @@ impl Taped {
         Self { v, id: NONE }
     }
 
+    /// The value, read to decide something (recorded afresh at every point).
+    #[inline]
+    fn peek(&self) -> f64 {
+        self.v
+    }
+
     #[inline]
     fn push(node: Node, v: f64) -> Self {
         let id = TAPE.with(|t| {

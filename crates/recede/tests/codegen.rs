@@ -1,0 +1,244 @@
+//! Generated derivative code (`recede::model::codegen`):
+//!
+//! - the committed generated files are what the generator writes today (after a change to
+//!   the generator or to a model, rewrite them with `RECEDE_BLESS=1 cargo test --test
+//!   codegen`);
+//! - the generated derivatives of the cart pendulum and of a model that uses every
+//!   elementary operation agree with second-order dual numbers through the Euler and RK4
+//!   steps at random points, and their values are the plain evaluation's bit for bit;
+//! - models that branch on their values and names that are not identifiers are refused.
+
+#[path = "../examples/support/cart_pendulum.rs"]
+mod cart_pendulum;
+#[path = "common/every_operation.rs"]
+mod every_operation;
+#[path = "common/step_reference.rs"]
+mod step_reference;
+
+mod generated {
+    include!("common/every_operation_derivatives.rs");
+    include!("common/unicycle_derivatives.rs");
+}
+
+use every_operation::EveryOperation;
+use proptest::prelude::*;
+use recede::model::codegen::{rhs_derivatives_source, CodegenError};
+use recede::model::{Discretized, Dynamics, Integrator, RhsDerivatives, Scalar};
+use step_reference::{close, dual_reference, joint, Branching, PlainUnicycle};
+
+/// [`EveryOperation`] with its generated derivatives.
+#[derive(Clone, Copy)]
+struct GeneratedEveryOperation;
+
+impl Dynamics<3, 2> for GeneratedEveryOperation {
+    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
+        EveryOperation::<false>.rhs(x, u)
+    }
+
+    fn rhs_derivatives(
+        &self,
+        x: &[f64; 3],
+        u: &[f64; 2],
+        w: &[f64; 3],
+    ) -> Option<RhsDerivatives<3, 2>> {
+        Some(generated::every_operation_derivatives(x, u, w))
+    }
+}
+
+/// The unicycle (its right-hand side only) with generated derivatives.
+#[derive(Clone, Copy)]
+struct GeneratedUnicycle;
+
+impl Dynamics<3, 2> for GeneratedUnicycle {
+    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
+        PlainUnicycle.rhs(x, u)
+    }
+
+    fn rhs_derivatives(
+        &self,
+        x: &[f64; 3],
+        u: &[f64; 2],
+        w: &[f64; 3],
+    ) -> Option<RhsDerivatives<3, 2>> {
+        Some(generated::plain_unicycle_derivatives(x, u, w))
+    }
+}
+
+/// The committed file at `path` (from the crate root) is `source`; with `RECEDE_BLESS=1`
+/// it is rewritten instead.
+fn up_to_date(path: &str, source: &str) {
+    let full = format!("{}/{path}", env!("CARGO_MANIFEST_DIR"));
+    if std::env::var_os("RECEDE_BLESS").is_some_and(|v| v == "1") {
+        std::fs::write(&full, source).expect("write the generated file");
+        return;
+    }
+    let committed = std::fs::read_to_string(&full).expect("the generated file");
+    assert!(
+        committed == source,
+        "{path} is not what the generator writes today: rewrite it with \
+         `RECEDE_BLESS=1 cargo test -p recede --test codegen`"
+    );
+}
+
+#[test]
+fn committed_files_are_what_the_generator_writes() {
+    let pendulum =
+        rhs_derivatives_source(&cart_pendulum::CartPendulum, "cart_pendulum_derivatives")
+            .expect("the pendulum has no branch");
+    up_to_date("examples/support/cart_pendulum_derivatives.rs", &pendulum);
+    let every = rhs_derivatives_source(&EveryOperation::<false>, "every_operation_derivatives")
+        .expect("no branch");
+    up_to_date("tests/common/every_operation_derivatives.rs", &every);
+    let unicycle =
+        rhs_derivatives_source(&PlainUnicycle, "plain_unicycle_derivatives").expect("no branch");
+    up_to_date("tests/common/unicycle_derivatives.rs", &unicycle);
+    // Every kind of operation is in the test model's code.
+    for call in [
+        "Unary::Abs",
+        "Unary::Recip",
+        "Unary::Powi(3)",
+        "Unary::Powi(-2)",
+        "Unary::Powf(1.7)",
+        "Unary::Sqrt",
+        "Unary::Cbrt",
+        "Unary::Exp,",
+        "Unary::Exp2",
+        "Unary::ExpM1",
+        "Unary::Ln,",
+        "Unary::Log(3.0)",
+        "Unary::Log2",
+        "Unary::Log10",
+        "Unary::Ln1p",
+        "Unary::Sin",
+        "Unary::Cos",
+        "Unary::Tan,",
+        "Unary::Asin",
+        "Unary::Acos",
+        "Unary::Atan,",
+        "Unary::Sinh",
+        "Unary::Cosh",
+        "Unary::Tanh",
+        "Unary::Asinh",
+        "Unary::Acosh",
+        "Unary::Atanh",
+        "Binary::Div",
+        "Binary::Rem",
+        "Binary::Atan2",
+        " = -x[0];",
+        " * ",
+        " / 4.0;",
+        " + ",
+        " - ",
+    ] {
+        assert!(every.contains(call), "no {call} in\n{every}");
+    }
+}
+
+/// The generated model's right-hand side value is the plain one bit for bit, and its step
+/// derivatives (both rules, with and without weights) are those of dual numbers through the
+/// reference model's step.
+fn agree<G, R, const NX: usize, const NU: usize, const NZ: usize>(
+    generated: G,
+    reference: R,
+    dt: f64,
+    x: [f64; NX],
+    u: [f64; NU],
+    w: [f64; NX],
+) -> Result<(), TestCaseError>
+where
+    G: Dynamics<NX, NU> + Copy,
+    R: Dynamics<NX, NU> + Copy,
+{
+    let d = generated.rhs_derivatives(&x, &u, &w).expect("generated");
+    let plain = generated.rhs(&x, &u);
+    for (i, p) in plain.iter().enumerate() {
+        prop_assert_eq!(d.f[i].to_bits(), p.to_bits(), "f{}", i);
+    }
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        let step = Discretized::new(generated, dt, integrator);
+        let (_, jac_ref, h_ref) = dual_reference::<R, NX, NU, NZ>(
+            &Discretized::new(reference, dt, integrator),
+            &x,
+            &u,
+            &w,
+        );
+        let s = step.step_derivatives(&x, &u, &w).expect("step derivatives");
+        let (jac, h) = joint::<NX, NU, NZ>(&s);
+        close(&format!("{integrator:?} [A B]"), &jac, &jac_ref)?;
+        close(&format!("{integrator:?} Hessian"), &h, &h_ref)?;
+        let g = step
+            .step_derivatives(&x, &u, &[0.0; NX])
+            .expect("step derivatives");
+        let (jac_g, h_g) = joint::<NX, NU, NZ>(&g);
+        prop_assert_eq!(
+            jac_g,
+            jac,
+            "{:?}: the Jacobians depend on the weights",
+            integrator
+        );
+        prop_assert!(h_g.iter().all(|&v| v == 0.0), "{:?}: {}", integrator, h_g);
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn generated_cart_pendulum_matches_dual_numbers(
+        p in -2.0..2.0f64,
+        theta in -4.0..4.0f64,
+        v in -5.0..5.0f64,
+        omega in -10.0..10.0f64,
+        force in -80.0..80.0f64,
+        w in proptest::array::uniform4(-10.0..10.0f64),
+    ) {
+        agree::<_, _, 4, 1, 5>(
+            cart_pendulum::GeneratedCartPendulum,
+            cart_pendulum::CartPendulum,
+            cart_pendulum::DT,
+            [p, theta, v, omega],
+            [force],
+            w,
+        )?;
+    }
+
+    #[test]
+    fn generated_unicycle_matches_dual_numbers(
+        x in proptest::array::uniform3(-5.0..5.0f64),
+        speed in -2.0..2.0f64,
+        turn in -3.0..3.0f64,
+        w in proptest::array::uniform3(-10.0..10.0f64),
+    ) {
+        agree::<_, _, 3, 2, 5>(GeneratedUnicycle, PlainUnicycle, 0.1, x, [speed, turn], w)?;
+    }
+
+    #[test]
+    fn every_generated_operation_matches_dual_numbers(
+        x in proptest::array::uniform3(-1.0..1.0f64),
+        u in proptest::array::uniform2(-1.0..1.0f64),
+        w in proptest::array::uniform3(-10.0..10.0f64),
+    ) {
+        agree::<_, _, 3, 2, 5>(GeneratedEveryOperation, EveryOperation::<true>, 0.05, x, u, w)?;
+    }
+}
+
+#[test]
+fn a_model_that_branches_is_refused() {
+    assert_eq!(
+        rhs_derivatives_source(&Branching, "branching").unwrap_err(),
+        CodegenError::Branches
+    );
+}
+
+#[test]
+fn a_function_name_must_be_an_identifier() {
+    for bad in ["", "2fast", "has space", "a-b", "_"] {
+        assert_eq!(
+            rhs_derivatives_source(&cart_pendulum::CartPendulum, bad).unwrap_err(),
+            CodegenError::Name(bad.to_string()),
+            "{bad:?}"
+        );
+    }
+    assert!(rhs_derivatives_source(&cart_pendulum::CartPendulum, "_ok2").is_ok());
+}
