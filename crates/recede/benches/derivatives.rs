@@ -104,8 +104,11 @@
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
+#[path = "../tests/common/generated_unicycle.rs"]
+mod generated_unicycle;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use generated_unicycle::GeneratedUnicycle;
 use nalgebra::{Const, SMatrix};
 use num_dual::{Dual2SVec64, HyperDualSVec64};
 use recede::model::{Discretized, Dynamics, Integrator, Scalar, StepDerivatives, Unicycle};
@@ -165,27 +168,6 @@ fn whole_step_ad<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
     let hxu: SMatrix<f64, NX, NU> = lxu.eps1eps2.unwrap_generic(Const::<NX>, Const::<NU>);
     out.hux = hxu.transpose();
     out
-}
-
-include!("../tests/common/unicycle_derivatives.rs");
-
-/// The unicycle with the derivatives generated from its right-hand side.
-#[derive(Clone, Copy)]
-struct GeneratedUnicycle;
-
-impl Dynamics<3, 2> for GeneratedUnicycle {
-    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
-        Unicycle.rhs(x, u)
-    }
-
-    fn rhs_derivatives(
-        &self,
-        x: &[f64; 3],
-        u: &[f64; 2],
-        w: &[f64; 3],
-    ) -> Option<recede::model::RhsDerivatives<3, 2>> {
-        Some(plain_unicycle_derivatives(x, u, w))
-    }
 }
 
 fn derivatives(c: &mut Criterion) {

@@ -12,15 +12,17 @@
 mod cart_pendulum;
 #[path = "common/every_operation.rs"]
 mod every_operation;
+#[path = "common/generated_unicycle.rs"]
+mod generated_unicycle;
 #[path = "common/step_reference.rs"]
 mod step_reference;
 
 mod generated {
     include!("common/every_operation_derivatives.rs");
-    include!("common/unicycle_derivatives.rs");
 }
 
 use every_operation::EveryOperation;
+use generated_unicycle::GeneratedUnicycle;
 use proptest::prelude::*;
 use recede::model::codegen::{rhs_derivatives_source, CodegenError};
 use recede::model::{Discretized, Dynamics, Integrator, RhsDerivatives, Scalar};
@@ -42,25 +44,6 @@ impl Dynamics<3, 2> for GeneratedEveryOperation {
         w: &[f64; 3],
     ) -> Option<RhsDerivatives<3, 2>> {
         Some(generated::every_operation_derivatives(x, u, w))
-    }
-}
-
-/// The unicycle (its right-hand side only) with generated derivatives.
-#[derive(Clone, Copy)]
-struct GeneratedUnicycle;
-
-impl Dynamics<3, 2> for GeneratedUnicycle {
-    fn rhs<S: Scalar>(&self, x: &[S; 3], u: &[S; 2]) -> [S; 3] {
-        PlainUnicycle.rhs(x, u)
-    }
-
-    fn rhs_derivatives(
-        &self,
-        x: &[f64; 3],
-        u: &[f64; 2],
-        w: &[f64; 3],
-    ) -> Option<RhsDerivatives<3, 2>> {
-        Some(generated::plain_unicycle_derivatives(x, u, w))
     }
 }
 

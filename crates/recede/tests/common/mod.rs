@@ -30,14 +30,7 @@ pub fn ad<M: Dynamics<NX, NU>, const NX: usize, const NU: usize>(
     let um: [HyperDualSVec64<NX, NU>; NU] =
         std::array::from_fn(|i| HyperDualSVec64::from_re(u[i]).derivative2(i));
     let fxu = model.rhs(&xm, &um);
-    let mut out: RhsDerivatives<NX, NU> = RhsDerivatives {
-        f: SVector::zeros(),
-        fx: SMatrix::zeros(),
-        fu: SMatrix::zeros(),
-        hxx: SMatrix::zeros(),
-        hux: SMatrix::zeros(),
-        huu: SMatrix::zeros(),
-    };
+    let mut out = RhsDerivatives::<NX, NU>::zeros();
     for i in 0..NX {
         out.f[i] = fx[i].re;
         let rx: SVector<f64, NX> = fx[i].eps.unwrap_generic(Const::<NX>, U1);
