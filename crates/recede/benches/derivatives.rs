@@ -18,7 +18,9 @@
 //! - `generated`: the right-hand side's derivatives as straight-line code written by
 //!   `recede::model::codegen` (`support/cart_pendulum_derivatives.rs`,
 //!   `tests/common/unicycle_derivatives.rs`), through the same propagation as hand-written
-//!   ones.
+//!   ones;
+//! - `generated step`: the whole discrete step's derivatives as straight-line code
+//!   (`support/cart_pendulum_step.rs`, RK4 over the pendulum's sample time).
 //!
 //! 2026-12-21, the Hessian summed over the curved nodes instead of a forward-over-reverse
 //! sweep, no Hessian work without weights, the operand order checked at each push: one
@@ -192,12 +194,23 @@ fn derivatives(c: &mut Criterion) {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&[0.0; 4])))
     });
     let generated = Discretized::new(
-        cart_pendulum::GeneratedCartPendulum,
+        cart_pendulum::GeneratedRhsCartPendulum,
         cart_pendulum::DT,
         Integrator::Rk4,
     );
     group.bench_function("generated", |b| {
         b.iter(|| generated.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    let whole = Discretized::new(
+        cart_pendulum::GeneratedCartPendulum,
+        cart_pendulum::DT,
+        Integrator::Rk4,
+    );
+    group.bench_function("generated step", |b| {
+        b.iter(|| whole.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.bench_function("generated step, no weights", |b| {
+        b.iter(|| whole.step_derivatives(black_box(&x), black_box(&u), black_box(&[0.0; 4])))
     });
     group.finish();
 
@@ -214,7 +227,7 @@ fn derivatives(c: &mut Criterion) {
         b.iter(|| d.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
     });
     let generated = Discretized::new(
-        cart_pendulum::GeneratedCartPendulum,
+        cart_pendulum::GeneratedRhsCartPendulum,
         cart_pendulum::DT,
         Integrator::Euler,
     );

@@ -8,9 +8,9 @@
 //! tolerance 1e-8) through recede, then `reference/regenerate.sh --bench` (the same loop in
 //! CasADi with IPOPT and with fatrop, same tolerance), and prints median solve times, whole
 //! loop times and the ratios; then a cold MPC solve against the horizon N; then the acados
-//! getting-started problem, the pendulum on a cart (`support/cart_pendulum.rs`, RK4,
-//! automatic derivatives): a cold swing-up and a 100-step warm-started closed loop, recede
-//! against CasADi + IPOPT and CasADi + fatrop (`reference/cases_pendulum.py`, same
+//! getting-started problem, the pendulum on a cart (`support/cart_pendulum.rs`, RK4, with
+//! automatic derivatives and with the whole step's generated ones): a cold swing-up and a
+//! 100-step warm-started closed loop, recede against CasADi + IPOPT and CasADi + fatrop (`reference/cases_pendulum.py`, same
 //! formulation, tolerance 1e-8). Without the Python reference (no network to install
 //! CasADi) it prints recede's numbers alone.
 
@@ -18,9 +18,9 @@ mod support {
     pub mod cart_pendulum;
 }
 
-use recede::model::{Discretized, Unicycle};
+use recede::model::{Discretized, Dynamics, Unicycle};
 use recede::noise::{NoiseChannels, NoiseSource};
-use recede::ocp::Ocp;
+use recede::ocp::{Ocp, TrackingOcp};
 use recede::scenario::build::mpc as build_mpc;
 use recede::scenario::run;
 use recede::scenario::Scenario;
@@ -98,9 +98,11 @@ struct PendulumTimes {
     warm_iterations: usize,
 }
 
-fn recede_pendulum(repeats: usize) -> PendulumTimes {
-    use support::cart_pendulum::{swing_up, X0};
-    let mut ocp = swing_up();
+fn recede_pendulum<M: Dynamics<4, 1>>(
+    mut ocp: TrackingOcp<Discretized<M>, 4, 1>,
+    repeats: usize,
+) -> PendulumTimes {
+    use support::cart_pendulum::X0;
     let settings = SolverSettings {
         tolerance: 1e-8,
         ..SolverSettings::default()
@@ -236,22 +238,26 @@ fn main() {
         }
     }
 
-    let ours = recede_pendulum(repeats);
+    use support::cart_pendulum::{swing_up, swing_up_with, GeneratedCartPendulum};
+    let ours = recede_pendulum(swing_up(), repeats);
+    let generated = recede_pendulum(swing_up_with(GeneratedCartPendulum), repeats);
     println!("\npendulum on a cart (acados getting-started problem), tolerance 1e-8");
     println!(
         "{:<18} {:>13} {:>6} {:>16} {:>13} {:>13} {:>6}",
         "", "cold", "iter", "objective", "warm median", "warm max", "iter"
     );
-    println!(
-        "{:<18} {} {:>6} {:>16.7} {} {} {:>6}",
-        "recede",
-        us(ours.cold),
-        ours.cold_iterations,
-        ours.objective,
-        us(ours.warm),
-        us(ours.warm_max),
-        ours.warm_iterations
-    );
+    for (name, t) in [("recede", &ours), ("recede, generated", &generated)] {
+        println!(
+            "{:<18} {} {:>6} {:>16.7} {} {} {:>6}",
+            name,
+            us(t.cold),
+            t.cold_iterations,
+            t.objective,
+            us(t.warm),
+            us(t.warm_max),
+            t.warm_iterations
+        );
+    }
     if let Some(r) = &reference {
         for name in ["ipopt", "fatrop"] {
             let p = &r["pendulum"][name];
@@ -266,14 +272,16 @@ fn main() {
                 us(get("warm_max_s")),
                 get("warm_median_iterations")
             );
-            println!(
-                "{:<18} {:>12.0}x {:>6} {:>16} {:>12.0}x",
-                "  recede speed-up",
-                get("cold_median_s") / ours.cold,
-                "",
-                "",
-                get("warm_median_s") / ours.warm
-            );
+            for (name, t) in [("  recede", &ours), ("  generated", &generated)] {
+                println!(
+                    "{:<18} {:>12.1}x {:>6} {:>16} {:>12.1}x",
+                    format!("{name} speed-up"),
+                    get("cold_median_s") / t.cold,
+                    "",
+                    "",
+                    get("warm_median_s") / t.warm
+                );
+            }
         }
     }
 }

@@ -1,14 +1,15 @@
 //! The acados getting-started problem with recede: swing up the pendulum on a cart.
 //!
 //! ```sh
-//! cargo run --release -p recede --example pendulum [-- --json] [--gauss-newton] [--rti] [--generated]
+//! cargo run --release -p recede --example pendulum [-- --json] [--gauss-newton] [--rti] [--generated | --generated-rhs]
 //! ```
 //!
 //! N = 20, Tf = 1 s, one RK4 step per interval, |F| <= 80, x0 = [0, pi, 0, 0], cost
 //! `0.5 dt (x'Qx + u'Ru)` per stage plus `0.5 x_N'Q x_N`, Q = 2 diag(1e3, 1e3, 1e-2, 1e-2),
 //! R = 2e-2 (the model in `support/cart_pendulum.rs`; its derivatives are automatic, on the
 //! operation tape, or with `--generated` the code `recede::model::codegen` generated from
-//! it).
+//! it: the whole RK4 step's derivatives; with `--generated-rhs` the right-hand side's,
+//! chained through the stages).
 //!
 //! - cold: every state x0, every control 0, solved repeatedly (median solve time);
 //! - closed loop: 100 steps of 50 ms, each a warm-started solve from the simulated state
@@ -38,7 +39,9 @@ use recede::model::{Discretized, Dynamics};
 use recede::ocp::{Ocp, TrackingOcp};
 use recede::solver::{HessianMode, Solver, SolverSettings};
 use std::time::Instant;
-use support::cart_pendulum::{swing_up, swing_up_with, GeneratedCartPendulum, X0};
+use support::cart_pendulum::{
+    swing_up, swing_up_with, GeneratedCartPendulum, GeneratedRhsCartPendulum, X0,
+};
 
 /// The swing-up problem with the pendulum's derivatives on the tape or generated.
 type SwingUp<M> = TrackingOcp<Discretized<M>, 4, 1>;
@@ -75,6 +78,8 @@ fn settings() -> SolverSettings {
 fn main() {
     if std::env::args().any(|a| a == "--generated") {
         run(swing_up_with(GeneratedCartPendulum));
+    } else if std::env::args().any(|a| a == "--generated-rhs") {
+        run(swing_up_with(GeneratedRhsCartPendulum));
     } else {
         run(swing_up());
     }

@@ -14,7 +14,7 @@ mod step_reference;
 
 use proptest::prelude::*;
 use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar};
-use step_reference::{close, dual_reference, joint, Branching, PlainUnicycle};
+use step_reference::{close, dual_reference, joint, pendulum_point, Branching, PlainUnicycle};
 
 /// The tape's derivatives against dual numbers at `(x, u, w)`, for both rules.
 fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ: usize>(
@@ -91,19 +91,12 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
     #[test]
-    fn cart_pendulum_matches_dual_numbers(
-        p in -2.0..2.0f64,
-        theta in -4.0..4.0f64,
-        v in -5.0..5.0f64,
-        omega in -10.0..10.0f64,
-        force in -80.0..80.0f64,
-        w in proptest::array::uniform4(-10.0..10.0f64),
-    ) {
+    fn cart_pendulum_matches_dual_numbers((x, u, w) in pendulum_point()) {
         agree::<_, 4, 1, 5>(
             cart_pendulum::CartPendulum,
             cart_pendulum::DT,
-            [p, theta, v, omega],
-            [force],
+            x,
+            u,
             w,
         )?;
     }

@@ -1,6 +1,7 @@
 //! The acados swing-up of the pendulum on a cart (a user model, RK4) against CasADi + IPOPT
 //! (`reference/cases_pendulum.py`, tol 1e-12, no bound relaxation): objective, controls and
-//! states, with the derivatives on the tape and with the code generated from the model.
+//! states, with the derivatives on the tape and with the code generated from the model (its
+//! whole step's and its right-hand side's).
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -39,8 +40,13 @@ fn cold_swing_up_matches_ipopt() {
 
 #[test]
 fn cold_swing_up_with_generated_derivatives_matches_ipopt() {
+    // The whole RK4 step's generated derivatives.
     matches_ipopt(cart_pendulum::swing_up_with(
         cart_pendulum::GeneratedCartPendulum,
+    ));
+    // The right-hand side's, chained through the stages.
+    matches_ipopt(cart_pendulum::swing_up_with(
+        cart_pendulum::GeneratedRhsCartPendulum,
     ));
 }
 

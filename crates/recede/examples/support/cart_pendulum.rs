@@ -5,12 +5,14 @@
 //! Shared by `examples/pendulum.rs`, `examples/compare.rs`, the benches and the tests
 //! (included with `#[path]`); no derivative is written by hand. [`CartPendulum`] leaves
 //! them to the tape; [`GeneratedCartPendulum`] returns the code that
-//! `recede::model::codegen` generated from it (`cart_pendulum_derivatives.rs`, kept up to
-//! date by `tests/codegen.rs`).
+//! `recede::model::codegen` generated from it (`cart_pendulum_step.rs` and
+//! `cart_pendulum_derivatives.rs`, kept up to date by `tests/codegen.rs`).
 
 #![allow(dead_code)]
 
-use recede::model::{lift, Discretized, Dynamics, Integrator, RhsDerivatives, Scalar};
+use recede::model::{
+    lift, Discretized, Dynamics, Integrator, RhsDerivatives, Scalar, StepDerivatives,
+};
 use recede::ocp::{Bounds, TrackingOcp};
 
 /// Cart mass (kg).
@@ -58,12 +60,54 @@ impl Dynamics<4, 1> for CartPendulum {
 }
 
 include!("cart_pendulum_derivatives.rs");
+include!("cart_pendulum_step.rs");
 
-/// [`CartPendulum`] with the derivatives generated from it.
+/// [`CartPendulum`] with the derivatives generated from it: its whole RK4 step over
+/// [`DT`] (`cart_pendulum_step.rs`), and for any other sample time or rule its right-hand
+/// side's (`cart_pendulum_derivatives.rs`), chained through the stages.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GeneratedCartPendulum;
 
 impl Dynamics<4, 1> for GeneratedCartPendulum {
+    fn rhs<S: Scalar>(&self, x: &[S; 4], u: &[S; 1]) -> [S; 4] {
+        CartPendulum.rhs(x, u)
+    }
+
+    fn step_derivatives(
+        &self,
+        dt: f64,
+        integrator: Integrator,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        w: &[f64; 4],
+    ) -> Option<StepDerivatives<4, 1>> {
+        cart_pendulum_step(dt, integrator, x, u, w)
+    }
+
+    fn rhs_derivatives(
+        &self,
+        x: &[f64; 4],
+        u: &[f64; 1],
+        w: &[f64; 4],
+    ) -> Option<RhsDerivatives<4, 1>> {
+        Some(cart_pendulum_derivatives(x, u, w))
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        CartPendulum.state_names()
+    }
+
+    fn control_names(&self) -> Vec<String> {
+        CartPendulum.control_names()
+    }
+}
+
+/// [`CartPendulum`] with only its right-hand side's generated derivatives, chained through
+/// the RK4 stages: what [`GeneratedCartPendulum`]'s whole step is measured against.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GeneratedRhsCartPendulum;
+
+impl Dynamics<4, 1> for GeneratedRhsCartPendulum {
     fn rhs<S: Scalar>(&self, x: &[S; 4], u: &[S; 1]) -> [S; 4] {
         CartPendulum.rhs(x, u)
     }

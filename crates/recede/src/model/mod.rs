@@ -160,6 +160,25 @@ pub trait Dynamics<const NX: usize, const NU: usize> {
         None
     }
 
+    /// Optional derivatives of the whole discrete step over sample time `dt` by
+    /// `integrator`: `F(x, u)`, its Jacobians and the `w`-weighted Hessian of its
+    /// components. The solver asks for them before [`Dynamics::rhs_derivatives`]; the
+    /// default, `None`, leaves the step to the right-hand side's derivatives.
+    ///
+    /// Code written by [`codegen::step_derivatives_source`] for one sample time and rule
+    /// returns `Some` for exactly those and `None` for any other, so a changed sample time
+    /// falls back to the right-hand side instead of using stale constants.
+    fn step_derivatives(
+        &self,
+        _dt: f64,
+        _integrator: Integrator,
+        _x: &[f64; NX],
+        _u: &[f64; NU],
+        _w: &[f64; NX],
+    ) -> Option<StepDerivatives<NX, NU>> {
+        None
+    }
+
     /// Which state components are angles (their errors are wrapped to (-pi, pi]).
     fn angle_states(&self) -> [bool; NX] {
         [false; NX]

@@ -40,6 +40,21 @@ impl Dynamics<2, 1> for Branching {
     }
 }
 
+/// A cart-pendulum point `(x, u, w)` across the swing-up's range: the cart within 2 m, the
+/// angle a little beyond half a turn either way, rates up to 5 m/s and 10 rad/s, the force
+/// within its bound, multipliers up to 10.
+pub fn pendulum_point() -> impl Strategy<Value = ([f64; 4], [f64; 1], [f64; 4])> {
+    (
+        -2.0..2.0f64,
+        -4.0..4.0f64,
+        -5.0..5.0f64,
+        -10.0..10.0f64,
+        -80.0..80.0f64,
+        proptest::array::uniform4(-10.0..10.0f64),
+    )
+        .prop_map(|(p, theta, v, omega, force, w)| ([p, theta, v, omega], [force], w))
+}
+
 /// `F`, its Jacobian `[A B]` and the Hessian of `w'F` over `(x, u)` by dual numbers through
 /// the step.
 pub fn dual_reference<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(

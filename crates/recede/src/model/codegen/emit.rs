@@ -157,7 +157,16 @@ pub(super) struct Counts {
 }
 
 /// The body of the generated function: statements that leave the result in `d`.
-pub(super) fn body(graph: &Graph, outputs: &[Operand], nx: usize, nu: usize) -> (String, Counts) {
+///
+/// `jacobians` names the result's Jacobian fields: `["fx", "fu"]` for a right-hand side,
+/// `["a", "b"]` for a discrete step.
+pub(super) fn body(
+    graph: &Graph,
+    outputs: &[Operand],
+    nx: usize,
+    nu: usize,
+    jacobians: [&str; 2],
+) -> (String, Counts) {
     let n = nx + nu;
     let names = Names { nx };
     let mut code = String::new();
@@ -269,7 +278,11 @@ pub(super) fn body(graph: &Graph, outputs: &[Operand], nx: usize, nu: usize) -> 
         let _ = writeln!(code, "    d.f[{i}] = {};", names.operand(graph, *o));
         if let Operand::Node(k) = o {
             for (j, t) in &tangents[*k as usize] {
-                let (name, col) = if *j < nx { ("fx", *j) } else { ("fu", j - nx) };
+                let (name, col) = if *j < nx {
+                    (jacobians[0], *j)
+                } else {
+                    (jacobians[1], j - nx)
+                };
                 let _ = writeln!(code, "    d.{name}[({i}, {col})] = {};", t.text());
             }
         }

@@ -37,6 +37,21 @@ pub struct StepDerivatives<const NX: usize, const NU: usize> {
     pub huu: SMatrix<f64, NU, NU>,
 }
 
+impl<const NX: usize, const NU: usize> StepDerivatives<NX, NU> {
+    /// All zeros: the start of derivatives filled entry by entry (as generated code does).
+    #[inline]
+    pub fn zeros() -> Self {
+        Self {
+            f: SVector::zeros(),
+            a: SMatrix::zeros(),
+            b: SMatrix::zeros(),
+            hxx: SMatrix::zeros(),
+            hux: SMatrix::zeros(),
+            huu: SMatrix::zeros(),
+        }
+    }
+}
+
 /// Continuous dynamics discretised with a sample time and an [`Integrator`]:
 /// the discrete map `x+ = F(x, u)` that the multiple-shooting problems use.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,13 +77,17 @@ impl<M> Discretized<M> {
     /// The exact derivatives of the discrete map at `(x, u)`: `F`, its Jacobians and the
     /// `w`-weighted Hessian `sum_i w_i d2 F_i`, for either rule and any model.
     ///
-    /// With the model's [`Dynamics::rhs_derivatives`] when it has them, for either rule.
-    /// Without them, the whole step (the rule's stages and the model's right-hand side)
-    /// is recorded at `(x, u)` as a program of elementary operations and swept forward
-    /// (the Jacobians) and in reverse (first-order adjoints, which weigh the operations'
-    /// second partials into the Hessian; skipped when every weight is zero, the Hessian
-    /// then zero); a model that branches on its values is thus differentiated on the
-    /// branch it takes at that point.
+    /// The first of these that the model supplies:
+    /// - [`Dynamics::step_derivatives`], the whole step's derivatives for this sample time
+    ///   and rule (generated code, [`crate::model::codegen::step_derivatives_source`]);
+    /// - [`Dynamics::rhs_derivatives`], chained through the rule's stages;
+    /// - neither: the whole step (the rule's stages and the model's right-hand side) is
+    ///   recorded at `(x, u)` as a program of elementary operations and swept forward
+    ///   (the Jacobians) and in reverse (first-order adjoints, which weigh the operations'
+    ///   second partials into the Hessian; skipped when every weight is zero, the Hessian
+    ///   then zero); a model that branches on its values is thus differentiated on the
+    ///   branch it takes at that point.
+    ///
     /// `None` for models with more than 32 states and controls together, and for a model
     /// differentiated inside another model's right-hand side: the solver then
     /// differentiates [`Discretized::step`] whole with dual numbers.
@@ -82,6 +101,9 @@ impl<M> Discretized<M> {
         M: Dynamics<NX, NU>,
     {
         let t = self.dt;
+        if let Some(d) = self.model.step_derivatives(t, self.integrator, x, u, w) {
+            return Some(d);
+        }
         if let Some(d) = self.model.rhs_derivatives(x, u, w) {
             if self.integrator == Integrator::Euler {
                 return Some(StepDerivatives {
