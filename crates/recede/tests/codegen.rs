@@ -6,8 +6,8 @@
 //! - the generated derivatives of the cart pendulum and of a model that uses every
 //!   elementary operation agree with second-order dual numbers through the Euler and RK4
 //!   steps at random points, and their values are the plain evaluation's bit for bit;
-//! - so does the cart pendulum's generated whole RK4 step, which `Discretized` uses at its
-//!   sample time and rule only, falling back to the right-hand side's for any other;
+//! - so does the cart pendulum's generated whole RK4 step at any sample time, which
+//!   `Discretized` uses for RK4, falling back to the right-hand side's for Euler;
 //! - models that branch on their values and names that are not identifiers are refused.
 
 #[path = "../examples/support/cart_pendulum.rs"]
@@ -72,11 +72,8 @@ fn committed_files_are_what_the_generator_writes() {
             .expect("the pendulum has no branch");
     up_to_date("examples/support/cart_pendulum_derivatives.rs", &pendulum);
     let pendulum_step = step_derivatives_source(
-        &Discretized::new(
-            cart_pendulum::CartPendulum,
-            cart_pendulum::DT,
-            Integrator::Rk4,
-        ),
+        &cart_pendulum::CartPendulum,
+        Integrator::Rk4,
         "cart_pendulum_step",
     )
     .expect("the pendulum has no branch");
@@ -176,15 +173,15 @@ where
     Ok(())
 }
 
-/// The cart pendulum's generated whole step at `(x, u)`: its value is the plain step's bit
-/// for bit, its derivatives are those of dual numbers (with and without weights), and
-/// `Discretized` returns exactly it at the generated sample time and rule. At another
-/// sample time or rule the function declines, and `Discretized` still agrees with dual
-/// numbers through the right-hand side's generated code.
-fn step_agrees(x: [f64; 4], u: [f64; 1], w: [f64; 4]) -> Result<(), TestCaseError> {
-    use cart_pendulum::{cart_pendulum_step, CartPendulum, GeneratedCartPendulum, DT};
-    let reference = Discretized::new(CartPendulum, DT, Integrator::Rk4);
-    let s = cart_pendulum_step(DT, Integrator::Rk4, &x, &u, &w).expect("generated for DT, RK4");
+/// The cart pendulum's generated whole RK4 step at `(x, u)` over `dt`: its value is the
+/// plain step's bit for bit, its derivatives are those of dual numbers (with and without
+/// weights), and `Discretized` returns exactly it. For the Euler rule the function
+/// declines, and `Discretized` still agrees with dual numbers through the right-hand
+/// side's generated code.
+fn step_agrees(dt: f64, x: [f64; 4], u: [f64; 1], w: [f64; 4]) -> Result<(), TestCaseError> {
+    use cart_pendulum::{cart_pendulum_step, CartPendulum, GeneratedCartPendulum};
+    let reference = Discretized::new(CartPendulum, dt, Integrator::Rk4);
+    let s = cart_pendulum_step(dt, Integrator::Rk4, &x, &u, &w).expect("generated for RK4");
     for (i, p) in reference.step(&x, &u).iter().enumerate() {
         prop_assert_eq!(s.f[i].to_bits(), p.to_bits(), "F{}", i);
     }
@@ -192,34 +189,31 @@ fn step_agrees(x: [f64; 4], u: [f64; 1], w: [f64; 4]) -> Result<(), TestCaseErro
     let (jac, h) = joint::<4, 1, 5>(&s);
     close("whole step [A B]", &jac, &jac_ref)?;
     close("whole step Hessian", &h, &h_ref)?;
-    let g = cart_pendulum_step(DT, Integrator::Rk4, &x, &u, &[0.0; 4]).expect("generated");
+    let g = cart_pendulum_step(dt, Integrator::Rk4, &x, &u, &[0.0; 4]).expect("generated");
     let (jac_g, h_g) = joint::<4, 1, 5>(&g);
     prop_assert_eq!(jac_g, jac, "the Jacobians depend on the weights");
     prop_assert!(h_g.iter().all(|&v| v == 0.0), "{}", h_g);
-    let used = Discretized::new(GeneratedCartPendulum, DT, Integrator::Rk4)
+    let used = Discretized::new(GeneratedCartPendulum, dt, Integrator::Rk4)
         .step_derivatives(&x, &u, &w)
         .expect("step derivatives");
     prop_assert_eq!(used, s, "Discretized did not use the generated step");
-    for (dt, integrator) in [(DT, Integrator::Euler), (0.5 * DT, Integrator::Rk4)] {
-        prop_assert!(
-            cart_pendulum_step(dt, integrator, &x, &u, &w).is_none(),
-            "generated for {} s {:?}",
-            dt,
-            integrator
-        );
-        let fallback = Discretized::new(GeneratedCartPendulum, dt, integrator)
-            .step_derivatives(&x, &u, &w)
-            .expect("step derivatives");
-        let (_, jac_ref, h_ref) = dual_reference::<_, 4, 1, 5>(
-            &Discretized::new(CartPendulum, dt, integrator),
-            &x,
-            &u,
-            &w,
-        );
-        let (jac, h) = joint::<4, 1, 5>(&fallback);
-        close(&format!("{dt} s {integrator:?} [A B]"), &jac, &jac_ref)?;
-        close(&format!("{dt} s {integrator:?} Hessian"), &h, &h_ref)?;
-    }
+    prop_assert!(
+        cart_pendulum_step(dt, Integrator::Euler, &x, &u, &w).is_none(),
+        "the RK4 code answered for Euler"
+    );
+    let euler = Discretized::new(GeneratedCartPendulum, dt, Integrator::Euler);
+    let fallback = euler
+        .step_derivatives(&x, &u, &w)
+        .expect("step derivatives");
+    let (_, jac_ref, h_ref) = dual_reference::<_, 4, 1, 5>(
+        &Discretized::new(CartPendulum, dt, Integrator::Euler),
+        &x,
+        &u,
+        &w,
+    );
+    let (jac, h) = joint::<4, 1, 5>(&fallback);
+    close("Euler [A B]", &jac, &jac_ref)?;
+    close("Euler Hessian", &h, &h_ref)?;
     Ok(())
 }
 
@@ -239,8 +233,11 @@ proptest! {
     }
 
     #[test]
-    fn generated_pendulum_step_matches_dual_numbers((x, u, w) in pendulum_point()) {
-        step_agrees(x, u, w)?;
+    fn generated_pendulum_step_matches_dual_numbers(
+        (x, u, w) in pendulum_point(),
+        dt in prop_oneof![Just(cart_pendulum::DT), 0.001..0.2f64],
+    ) {
+        step_agrees(dt, x, u, w)?;
     }
 
     #[test]
@@ -269,14 +266,12 @@ fn a_model_that_branches_is_refused() {
         rhs_derivatives_source(&Branching, "branching").unwrap_err(),
         CodegenError::Branches
     );
-    assert_eq!(
-        step_derivatives_source(
-            &Discretized::new(Branching, 0.1, Integrator::Rk4),
-            "branching"
-        )
-        .unwrap_err(),
-        CodegenError::Branches
-    );
+    for integrator in [Integrator::Euler, Integrator::Rk4] {
+        assert_eq!(
+            step_derivatives_source(&Branching, integrator, "branching").unwrap_err(),
+            CodegenError::Branches
+        );
+    }
 }
 
 #[test]
@@ -289,9 +284,9 @@ fn a_function_name_must_be_an_identifier() {
         );
     }
     assert!(rhs_derivatives_source(&cart_pendulum::CartPendulum, "_ok2").is_ok());
-    let step = Discretized::new(cart_pendulum::CartPendulum, 0.1, Integrator::Euler);
+    let pendulum = cart_pendulum::CartPendulum;
     assert_eq!(
-        step_derivatives_source(&step, "a-b").unwrap_err(),
+        step_derivatives_source(&pendulum, Integrator::Euler, "a-b").unwrap_err(),
         CodegenError::Name("a-b".to_string())
     );
 }

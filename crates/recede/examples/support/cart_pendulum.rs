@@ -62,9 +62,9 @@ impl Dynamics<4, 1> for CartPendulum {
 include!("cart_pendulum_derivatives.rs");
 include!("cart_pendulum_step.rs");
 
-/// [`CartPendulum`] with the derivatives generated from it: its whole RK4 step over
-/// [`DT`] (`cart_pendulum_step.rs`), and for any other sample time or rule its right-hand
-/// side's (`cart_pendulum_derivatives.rs`), chained through the stages.
+/// [`CartPendulum`] with the derivatives generated from it: its whole RK4 step
+/// (`cart_pendulum_step.rs`), and for the Euler rule its right-hand side's
+/// (`cart_pendulum_derivatives.rs`).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GeneratedCartPendulum;
 

@@ -165,9 +165,8 @@ pub trait Dynamics<const NX: usize, const NU: usize> {
     /// components. The solver asks for them before [`Dynamics::rhs_derivatives`]; the
     /// default, `None`, leaves the step to the right-hand side's derivatives.
     ///
-    /// Code written by [`codegen::step_derivatives_source`] for one sample time and rule
-    /// returns `Some` for exactly those and `None` for any other, so a changed sample time
-    /// falls back to the right-hand side instead of using stale constants.
+    /// Code written by [`codegen::step_derivatives_source`] for one rule takes any sample
+    /// time and returns `None` for the other rule.
     fn step_derivatives(
         &self,
         _dt: f64,

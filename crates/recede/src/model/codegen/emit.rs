@@ -125,11 +125,14 @@ struct Local {
 }
 
 /// The names the generated code uses.
-struct Names {
+struct Names<'a> {
     nx: usize,
+    nu: usize,
+    /// The parameters' names, after the states and controls.
+    parameters: &'a [&'a str],
 }
 
-impl Names {
+impl Names<'_> {
     fn value(&self, k: usize) -> String {
         if k < self.nx {
             format!("x[{k}]")
@@ -142,6 +145,9 @@ impl Names {
         match o {
             Operand::Const(c) => literal(c),
             Operand::Node(k) => match graph.nodes[k as usize] {
+                Op::Input(i) if i >= self.nx + self.nu => {
+                    self.parameters[i - self.nx - self.nu].to_string()
+                }
                 Op::Input(i) if i >= self.nx => format!("u[{}]", i - self.nx),
                 _ => self.value(k as usize),
             },
@@ -159,16 +165,18 @@ pub(super) struct Counts {
 /// The body of the generated function: statements that leave the result in `d`.
 ///
 /// `jacobians` names the result's Jacobian fields: `["fx", "fu"]` for a right-hand side,
-/// `["a", "b"]` for a discrete step.
+/// `["a", "b"]` for a discrete step. `parameters` names the inputs after the states and
+/// controls, which are not differentiated (a step's sample time).
 pub(super) fn body(
     graph: &Graph,
     outputs: &[Operand],
     nx: usize,
     nu: usize,
     jacobians: [&str; 2],
+    parameters: &[&str],
 ) -> (String, Counts) {
     let n = nx + nu;
-    let names = Names { nx };
+    let names = Names { nx, nu, parameters };
     let mut code = String::new();
     let mut tangents: Vec<Vec<(usize, Factor)>> = Vec::with_capacity(graph.nodes.len());
     let mut locals: Vec<Local> = Vec::with_capacity(graph.nodes.len());
@@ -185,7 +193,11 @@ pub(super) fn body(
         };
         match *op {
             Op::Input(i) => {
-                tangents.push(vec![(i, Factor::One)]);
+                tangents.push(if i < n {
+                    vec![(i, Factor::One)]
+                } else {
+                    vec![]
+                });
                 locals.push(local);
                 continue;
             }
@@ -304,6 +316,11 @@ pub(super) fn body(
     let mut hess = String::new();
     let mut adjoints: Vec<Option<Factor>> = vec![None; graph.nodes.len()];
     for k in (n..graph.nodes.len()).rev() {
+        // A node without tangents (a parameter, or what depends only on parameters) has
+        // operands without them too: its adjoint would reach no Hessian entry.
+        if tangents[k].is_empty() {
+            continue;
+        }
         let mut terms: Vec<(bool, String)> = weights[k]
             .iter()
             .map(|i| (false, format!("w[{i}]")))

@@ -11,10 +11,11 @@
 //! hand-written code. Euler and RK4 steps chain it through their stages.
 //!
 //! [`step_derivatives_source`] goes one level up: it records the whole discrete step of a
-//! [`super::Discretized`] model (the rule's stages around the right-hand side) and writes
-//! its [`super::StepDerivatives`] for [`super::Dynamics::step_derivatives`]. The compiler
-//! then sees the stages as one program, which halves the cost of an RK4 step again; the
-//! sample time and the rule are written in, and the function answers `None` for others.
+//! rule (the rule's stages around the right-hand side) and writes its
+//! [`super::StepDerivatives`] for [`super::Dynamics::step_derivatives`]. The compiler then
+//! sees the stages as one program, which halves the cost of an RK4 step again. The sample
+//! time stays an input of the generated function; the rule is written in, and the function
+//! answers `None` for the other.
 //!
 //! ```
 //! use recede::model::{codegen, lift, Dynamics, Scalar};
@@ -34,11 +35,11 @@
 //! let source = codegen::rhs_derivatives_source(&Pendulum, "pendulum_derivatives").unwrap();
 //! assert!(source.contains("pub fn pendulum_derivatives("));
 //!
-//! // The whole RK4 step over 0.05 s, for `Dynamics::step_derivatives`, which returns
+//! // The whole RK4 step, for `Dynamics::step_derivatives`, which returns
 //! // `pendulum_step(dt, integrator, x, u, w)`.
-//! let step = recede::model::Discretized::new(Pendulum, 0.05, recede::model::Integrator::Rk4);
-//! let source = codegen::step_derivatives_source(&step, "pendulum_step").unwrap();
-//! assert!(source.contains("const DT: f64 = 0.05;"));
+//! let rk4 = recede::model::Integrator::Rk4;
+//! let source = codegen::step_derivatives_source(&Pendulum, rk4, "pendulum_step").unwrap();
+//! assert!(source.contains("pub fn pendulum_step(dt: f64,"));
 //! ```
 //!
 //! The recording is symbolic, so it cannot follow a branch: a right-hand side that compares
@@ -49,7 +50,9 @@
 mod emit;
 mod record;
 
-use super::{Discretized, Dynamics};
+use super::discrete::integrate;
+use super::{Dynamics, Integrator};
+use record::Sym;
 use std::fmt::Write;
 
 pub use super::discrete::ops::{Binary, Unary};
@@ -126,17 +129,19 @@ fn check_name(name: &str) -> Result<(), CodegenError> {
     }
 }
 
-/// The function's body for `f` recorded symbolically: `Err` if it branched.
-fn generated_body<const NX: usize, const NU: usize>(
-    f: impl FnOnce(&[record::Sym; NX], &[record::Sym; NU]) -> [record::Sym; NX],
+/// The function's body for `f` recorded symbolically, with `NP` parameters named
+/// `parameters`: `Err` if it branched.
+fn generated_body<const NX: usize, const NU: usize, const NP: usize>(
+    f: impl FnOnce(&[Sym; NX], &[Sym; NU], &[Sym; NP]) -> [Sym; NX],
     jacobians: [&str; 2],
+    parameters: [&str; NP],
 ) -> Result<(String, emit::Counts), CodegenError> {
-    let z = recording_point(NX + NU);
-    let (graph, outputs) = record::record::<NX, NU>(&z, f);
+    let z = recording_point(NX + NU + NP);
+    let (graph, outputs) = record::record::<NX, NU, NP>(&z, f);
     if graph.inspected {
         return Err(CodegenError::Branches);
     }
-    Ok(emit::body(&graph, &outputs, NX, NU, jacobians))
+    Ok(emit::body(&graph, &outputs, NX, NU, jacobians, &parameters))
 }
 
 /// The attributes every generated function carries: generated code is not written to be
@@ -157,7 +162,7 @@ where
     M: Dynamics<NX, NU>,
 {
     check_name(name)?;
-    let (body, counts) = generated_body::<NX, NU>(|x, u| model.rhs(x, u), ["fx", "fu"])?;
+    let (body, counts) = generated_body::<NX, NU, 0>(|x, u, _| model.rhs(x, u), ["fx", "fu"], [])?;
     let model_name = short_type_name(std::any::type_name::<M>());
     let mut out = String::new();
     let _ = writeln!(
@@ -181,44 +186,47 @@ pub fn {name}(x: &[f64; {NX}], u: &[f64; {NU}], w: &[f64; {NX}]) -> ::recede::mo
 
 /// Rust source of `pub fn <name>(dt: f64, integrator: recede::model::Integrator, x: &[f64;
 /// NX], u: &[f64; NU], w: &[f64; NX]) -> Option<recede::model::StepDerivatives<NX, NU>>`:
-/// the whole discrete step of `step` (its rule's stages and its model's right-hand side),
-/// its Jacobians and the `w`-weighted Hessian, as straight-line code for
-/// [`Dynamics::step_derivatives`].
+/// the discrete step of `model` by `integrator` over the sample time `dt` (the rule's
+/// stages around the right-hand side), its Jacobians and the `w`-weighted Hessian, as
+/// straight-line code for [`Dynamics::step_derivatives`].
 ///
 /// Generating the step rather than the right-hand side lets the compiler see through the
 /// stages: RK4's four evaluations and their propagation become one program with only its
 /// nonzero paths, about twice as fast as [`rhs_derivatives_source`]'s code chained through
-/// the stages on the cart pendulum. The sample time and the rule are written in, so the
-/// function returns `None` for any other `dt` (compared bit for bit) or `integrator`.
+/// the stages on the cart pendulum. The sample time stays an input; the rule is written in,
+/// so the function returns `None` for any other `integrator`.
 ///
 /// `Err` for a name that is not an identifier, and for a right-hand side that branches on
 /// its values ([`CodegenError::Branches`]).
 pub fn step_derivatives_source<M, const NX: usize, const NU: usize>(
-    step: &Discretized<M>,
+    model: &M,
+    integrator: Integrator,
     name: &str,
 ) -> Result<String, CodegenError>
 where
     M: Dynamics<NX, NU>,
 {
     check_name(name)?;
-    let (body, counts) = generated_body::<NX, NU>(|x, u| step.step(x, u), ["a", "b"])?;
+    let (body, counts) = generated_body::<NX, NU, 1>(
+        |x, u, p| integrate(model, integrator, p[0], x, u),
+        ["a", "b"],
+        ["dt"],
+    )?;
     let model_name = short_type_name(std::any::type_name::<M>());
-    let (dt, rule) = (emit::literal(step.dt), step.integrator);
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "/// `{model_name}`'s discrete step `F(x, u)` over `dt` = {dt} s by `{rule:?}`, its Jacobians
-/// and the `w`-weighted Hessian of its components, for `Dynamics::step_derivatives`;
-/// `None` for any other sample time or rule.
+        "/// `{model_name}`'s discrete step `F(x, u)` over `dt` by `{integrator:?}`, its Jacobians and
+/// the `w`-weighted Hessian of its components, for `Dynamics::step_derivatives`; `None` for
+/// any other rule.
 ///
 /// Generated by `recede::model::codegen::step_derivatives_source` ({} operations, {}
 /// tangent entries, {} Hessian terms). Do not edit: regenerate after changing the model,
-/// whose parameters are written in as constants, or the sample time.
+/// whose parameters are written in as constants.
 {ATTRIBUTES}
 pub fn {name}(dt: f64, integrator: ::recede::model::Integrator, x: &[f64; {NX}], u: &[f64; {NU}], w: &[f64; {NX}]) -> Option<::recede::model::StepDerivatives<{NX}, {NU}>> {{
     use ::recede::model::codegen::{{binary, unary, Binary, Unary}};
-    const DT: f64 = {dt};
-    if dt.to_bits() != DT.to_bits() || integrator != ::recede::model::Integrator::{rule:?} {{
+    if integrator != ::recede::model::Integrator::{integrator:?} {{
         return None;
     }}
     let mut d = ::recede::model::StepDerivatives::<{NX}, {NU}>::zeros();",

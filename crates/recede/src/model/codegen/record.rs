@@ -35,7 +35,8 @@ impl PartialEq for Operand {
 /// One recorded node.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Op {
-    /// Input `i` (states first, then controls).
+    /// Input `i` (states first, then controls, then the parameters, which are not
+    /// differentiated: a discrete step's sample time).
     Input(usize),
     Unary(Unary, Operand),
     /// At least one operand is a node.
@@ -116,14 +117,15 @@ impl Sym {
 
 scalar_impls!([][Sym]);
 
-/// Records `f` at the inputs `z` (states then controls): the graph and the outputs.
-pub(super) fn record<const NX: usize, const NU: usize>(
+/// Records `f` at the inputs `z` (states, controls, then `NP` parameters): the graph and
+/// the outputs.
+pub(super) fn record<const NX: usize, const NU: usize, const NP: usize>(
     z: &[f64],
-    f: impl FnOnce(&[Sym; NX], &[Sym; NU]) -> [Sym; NX],
+    f: impl FnOnce(&[Sym; NX], &[Sym; NU], &[Sym; NP]) -> [Sym; NX],
 ) -> (Graph, [Operand; NX]) {
     GRAPH.with(|g| {
         *g.borrow_mut() = Some(Graph {
-            nodes: (0..NX + NU).map(Op::Input).collect(),
+            nodes: (0..NX + NU + NP).map(Op::Input).collect(),
             inspected: false,
         })
     });
@@ -141,7 +143,8 @@ pub(super) fn record<const NX: usize, const NU: usize>(
     };
     let xs: [Sym; NX] = std::array::from_fn(input);
     let us: [Sym; NU] = std::array::from_fn(|j| input(NX + j));
-    let out = f(&xs, &us);
+    let ps: [Sym; NP] = std::array::from_fn(|j| input(NX + NU + j));
+    let out = f(&xs, &us, &ps);
     let graph = GRAPH.with(|g| g.borrow_mut().take()).unwrap_or_default();
     drop(finish);
     (graph, out.map(|o| o.op))

@@ -5,7 +5,7 @@ mod step_sweep;
 mod step_tape;
 mod tape;
 
-use super::{lift, Dynamics, Scalar};
+use super::{Dynamics, Scalar};
 use nalgebra::{SMatrix, SVector};
 use sensitivity::{HandWritten, Recorded};
 
@@ -79,7 +79,7 @@ impl<M> Discretized<M> {
     ///
     /// The first of these that the model supplies:
     /// - [`Dynamics::step_derivatives`], the whole step's derivatives for this sample time
-    ///   and rule (generated code, [`crate::model::codegen::step_derivatives_source`]);
+    ///   and rule (generated code: [`crate::model::codegen::step_derivatives_source`]);
     /// - [`Dynamics::rhs_derivatives`], chained through the rule's stages;
     /// - neither: the whole step (the rule's stages and the model's right-hand side) is
     ///   recorded at `(x, u)` as a program of elementary operations and swept forward
@@ -163,45 +163,64 @@ impl<M> Discretized<M> {
     where
         M: Dynamics<NX, NU>,
     {
-        // In-place updates rather than `array::from_fn`: with second-order dual numbers an
-        // element is a few hundred bytes, and every extra move is a memcpy.
-        let dt = self.dt;
-        match self.integrator {
-            Integrator::Euler => {
-                let f = self.model.rhs(x, u);
-                let mut next = *x;
-                for i in 0..NX {
-                    next[i] += f[i] * dt;
-                }
-                next
+        integrate(&self.model, self.integrator, self.dt, x, u)
+    }
+}
+
+/// One step of `integrator` over `dt` of `model`'s right-hand side ([`Discretized::step`]),
+/// with a sample time of any number type `D` that scales `S`: an `f64`, or the symbolic
+/// number with which generated code keeps the sample time an input.
+#[inline]
+pub(crate) fn integrate<S, D, M, const NX: usize, const NU: usize>(
+    model: &M,
+    integrator: Integrator,
+    dt: D,
+    x: &[S; NX],
+    u: &[S; NU],
+) -> [S; NX]
+where
+    M: Dynamics<NX, NU>,
+    S: Scalar + std::ops::Mul<D, Output = S>,
+    D: Copy + std::ops::Mul<f64, Output = D> + std::ops::Div<f64, Output = D>,
+{
+    // In-place updates rather than `array::from_fn`: with second-order dual numbers an
+    // element is a few hundred bytes, and every extra move is a memcpy.
+    match integrator {
+        Integrator::Euler => {
+            let f = model.rhs(x, u);
+            let mut next = *x;
+            for i in 0..NX {
+                next[i] += f[i] * dt;
             }
-            Integrator::Rk4 => {
-                let mut acc = self.model.rhs(x, u);
-                let mut stage = *x;
-                for i in 0..NX {
-                    stage[i] += acc[i] * (0.5 * dt);
-                }
-                let k2 = self.model.rhs(&stage, u);
-                stage = *x;
-                for i in 0..NX {
-                    stage[i] += k2[i] * (0.5 * dt);
-                    acc[i] += k2[i] * 2.0;
-                }
-                let k3 = self.model.rhs(&stage, u);
-                stage = *x;
-                for i in 0..NX {
-                    stage[i] += k3[i] * dt;
-                    acc[i] += k3[i] * 2.0;
-                }
-                let k4 = self.model.rhs(&stage, u);
-                let sixth: S = lift(dt / 6.0);
-                let mut next = *x;
-                for i in 0..NX {
-                    acc[i] += k4[i];
-                    next[i] += acc[i] * sixth;
-                }
-                next
+            next
+        }
+        Integrator::Rk4 => {
+            let half = dt * 0.5;
+            let mut acc = model.rhs(x, u);
+            let mut stage = *x;
+            for i in 0..NX {
+                stage[i] += acc[i] * half;
             }
+            let k2 = model.rhs(&stage, u);
+            stage = *x;
+            for i in 0..NX {
+                stage[i] += k2[i] * half;
+                acc[i] += k2[i] * 2.0;
+            }
+            let k3 = model.rhs(&stage, u);
+            stage = *x;
+            for i in 0..NX {
+                stage[i] += k3[i] * dt;
+                acc[i] += k3[i] * 2.0;
+            }
+            let k4 = model.rhs(&stage, u);
+            let sixth = dt / 6.0;
+            let mut next = *x;
+            for i in 0..NX {
+                acc[i] += k4[i];
+                next[i] += acc[i] * sixth;
+            }
+            next
         }
     }
 }
