@@ -243,12 +243,12 @@ fn main() {
     let generated = recede_pendulum(swing_up_with(GeneratedCartPendulum), repeats);
     println!("\npendulum on a cart (acados getting-started problem), tolerance 1e-8");
     println!(
-        "{:<18} {:>13} {:>6} {:>16} {:>13} {:>13} {:>6}",
+        "{:<20} {:>13} {:>6} {:>16} {:>13} {:>13} {:>6}",
         "", "cold", "iter", "objective", "warm median", "warm max", "iter"
     );
     for (name, t) in [("recede", &ours), ("recede, generated", &generated)] {
         println!(
-            "{:<18} {} {:>6} {:>16.7} {} {} {:>6}",
+            "{:<20} {} {:>6} {:>16.7} {} {} {:>6}",
             name,
             us(t.cold),
             t.cold_iterations,
@@ -263,7 +263,7 @@ fn main() {
             let p = &r["pendulum"][name];
             let get = |k: &str| p[k].as_f64().unwrap_or(f64::NAN);
             println!(
-                "{:<18} {} {:>6} {:>16.7} {} {} {:>6}",
+                "{:<20} {} {:>6} {:>16.7} {} {} {:>6}",
                 format!("CasADi + {name}"),
                 us(get("cold_median_s")),
                 get("cold_iterations"),
@@ -274,7 +274,7 @@ fn main() {
             );
             for (name, t) in [("  recede", &ours), ("  generated", &generated)] {
                 println!(
-                    "{:<18} {:>12.1}x {:>6} {:>16} {:>12.1}x",
+                    "{:<20} {:>12.1}x {:>6} {:>16} {:>12.1}x",
                     format!("{name} speed-up"),
                     get("cold_median_s") / t.cold,
                     "",
