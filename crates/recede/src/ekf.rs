@@ -1,5 +1,5 @@
-//! An extended Kalman filter over any [`Dynamics`] and [`Measurement`]: the baseline the
-//! MHE is compared against.
+//! An extended Kalman filter over any [`Dynamics`](crate::model::Dynamics) and
+//! [`Measurement`]: the baseline the MHE is compared against.
 //!
 //! The filter linearises the discretised model `x+ = F(x, u)` and the sensor `y = h(x)` at
 //! the current estimate, with exact Jacobians from num-dual's dual numbers (the model is

@@ -1,4 +1,5 @@
-//! The MHE estimator: an [`EstimationOcp`] over a sliding window, and a [`Solver`].
+//! The MHE estimator: an [`EstimationOcp`](crate::ocp::EstimationOcp) over a sliding
+//! window, and a [`Solver`].
 //!
 //! Feed it the first measurement, then after every control step the commanded control and
 //! the new measurement ([`Mhe::push`]); [`Mhe::solve`] returns the estimate of the current
