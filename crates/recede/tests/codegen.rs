@@ -28,7 +28,7 @@ use generated_unicycle::GeneratedUnicycle;
 use proptest::prelude::*;
 use recede::model::codegen::{rhs_derivatives_source, step_derivatives_source, CodegenError};
 use recede::model::{Discretized, Dynamics, Integrator, RhsDerivatives, Scalar};
-use step_reference::{close, dual_reference, joint, pendulum_point, Branching, PlainUnicycle};
+use step_reference::{matches_dual_numbers, pendulum_point, Branching, PlainUnicycle};
 
 /// [`EveryOperation`] with its generated derivatives.
 #[derive(Clone, Copy)]
@@ -148,27 +148,14 @@ where
     }
     for integrator in [Integrator::Euler, Integrator::Rk4] {
         let step = Discretized::new(generated, dt, integrator);
-        let (_, jac_ref, h_ref) = dual_reference::<R, NX, NU, NZ>(
+        matches_dual_numbers::<R, NX, NU, NZ>(
+            &format!("{integrator:?}"),
+            |w| step.step_derivatives(&x, &u, w).expect("step derivatives"),
             &Discretized::new(reference, dt, integrator),
             &x,
             &u,
             &w,
-        );
-        let s = step.step_derivatives(&x, &u, &w).expect("step derivatives");
-        let (jac, h) = joint::<NX, NU, NZ>(&s);
-        close(&format!("{integrator:?} [A B]"), &jac, &jac_ref)?;
-        close(&format!("{integrator:?} Hessian"), &h, &h_ref)?;
-        let g = step
-            .step_derivatives(&x, &u, &[0.0; NX])
-            .expect("step derivatives");
-        let (jac_g, h_g) = joint::<NX, NU, NZ>(&g);
-        prop_assert_eq!(
-            jac_g,
-            jac,
-            "{:?}: the Jacobians depend on the weights",
-            integrator
-        );
-        prop_assert!(h_g.iter().all(|&v| v == 0.0), "{:?}: {}", integrator, h_g);
+        )?;
     }
     Ok(())
 }
@@ -185,14 +172,14 @@ fn step_agrees(dt: f64, x: [f64; 4], u: [f64; 1], w: [f64; 4]) -> Result<(), Tes
     for (i, p) in reference.step(&x, &u).iter().enumerate() {
         prop_assert_eq!(s.f[i].to_bits(), p.to_bits(), "F{}", i);
     }
-    let (_, jac_ref, h_ref) = dual_reference::<_, 4, 1, 5>(&reference, &x, &u, &w);
-    let (jac, h) = joint::<4, 1, 5>(&s);
-    close("whole step [A B]", &jac, &jac_ref)?;
-    close("whole step Hessian", &h, &h_ref)?;
-    let g = cart_pendulum_step(dt, Integrator::Rk4, &x, &u, &[0.0; 4]).expect("generated");
-    let (jac_g, h_g) = joint::<4, 1, 5>(&g);
-    prop_assert_eq!(jac_g, jac, "the Jacobians depend on the weights");
-    prop_assert!(h_g.iter().all(|&v| v == 0.0), "{}", h_g);
+    matches_dual_numbers::<_, 4, 1, 5>(
+        "whole step",
+        |w| cart_pendulum_step(dt, Integrator::Rk4, &x, &u, w).expect("generated"),
+        &reference,
+        &x,
+        &u,
+        &w,
+    )?;
     let used = Discretized::new(GeneratedCartPendulum, dt, Integrator::Rk4)
         .step_derivatives(&x, &u, &w)
         .expect("step derivatives");
@@ -202,18 +189,14 @@ fn step_agrees(dt: f64, x: [f64; 4], u: [f64; 1], w: [f64; 4]) -> Result<(), Tes
         "the RK4 code answered for Euler"
     );
     let euler = Discretized::new(GeneratedCartPendulum, dt, Integrator::Euler);
-    let fallback = euler
-        .step_derivatives(&x, &u, &w)
-        .expect("step derivatives");
-    let (_, jac_ref, h_ref) = dual_reference::<_, 4, 1, 5>(
+    matches_dual_numbers::<_, 4, 1, 5>(
+        "Euler",
+        |w| euler.step_derivatives(&x, &u, w).expect("step derivatives"),
         &Discretized::new(CartPendulum, dt, Integrator::Euler),
         &x,
         &u,
         &w,
-    );
-    let (jac, h) = joint::<4, 1, 5>(&fallback);
-    close("Euler [A B]", &jac, &jac_ref)?;
-    close("Euler Hessian", &h, &h_ref)?;
+    )?;
     Ok(())
 }
 

@@ -14,7 +14,7 @@ mod step_reference;
 
 use proptest::prelude::*;
 use recede::model::{lift, Discretized, Dynamics, Integrator, Scalar};
-use step_reference::{close, dual_reference, joint, pendulum_point, Branching, PlainUnicycle};
+use step_reference::{matches_dual_numbers, pendulum_point, Branching, PlainUnicycle};
 
 /// The tape's derivatives against dual numbers at `(x, u, w)`, for both rules.
 fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ: usize>(
@@ -26,9 +26,16 @@ fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ:
 ) -> Result<(), TestCaseError> {
     for integrator in [Integrator::Euler, Integrator::Rk4] {
         let d = Discretized::new(model, dt, integrator);
-        let s = d.step_derivatives(&x, &u, &w).expect("step derivatives");
-        let (f, jac_ref, h_ref) = dual_reference::<M, NX, NU, NZ>(&d, &x, &u, &w);
-        let (jac, h) = joint::<NX, NU, NZ>(&s);
+        // Without weights (Gauss-Newton) the tape skips the reverse sweep: the same value
+        // and Jacobians, and a Hessian that is exactly zero (checked by the helper).
+        let (s, f) = matches_dual_numbers::<M, NX, NU, NZ>(
+            &format!("{integrator:?}"),
+            |w| d.step_derivatives(&x, &u, w).expect("step derivatives"),
+            &d,
+            &x,
+            &u,
+            &w,
+        )?;
         // The values are the plain evaluation's, bit for bit.
         let plain = d.step(&x, &u);
         for i in 0..NX {
@@ -41,27 +48,6 @@ fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ:
             );
             prop_assert!((s.f[i] - f[i]).abs() <= 1e-14 * f[i].abs().max(1.0));
         }
-        close(&format!("{integrator:?} [A B]"), &jac, &jac_ref)?;
-        close(&format!("{integrator:?} Hessian"), &h, &h_ref)?;
-        // Without weights (Gauss-Newton) the tape skips the reverse sweep: the same value
-        // and Jacobians, and a Hessian that is exactly zero.
-        let g = d
-            .step_derivatives(&x, &u, &[0.0; NX])
-            .expect("step derivatives");
-        let (jac_g, h_g) = joint::<NX, NU, NZ>(&g);
-        close(
-            &format!("{integrator:?} [A B] without weights"),
-            &jac_g,
-            &jac_ref,
-        )?;
-        prop_assert_eq!(g.f, s.f);
-        prop_assert_eq!(
-            jac_g,
-            jac,
-            "{:?}: the Jacobians depend on the weights",
-            integrator
-        );
-        prop_assert!(h_g.iter().all(|&v| v == 0.0), "{:?}: {}", integrator, h_g);
     }
     Ok(())
 }

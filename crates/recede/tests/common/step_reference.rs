@@ -81,6 +81,35 @@ pub fn dual_reference<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, con
     )
 }
 
+/// The step derivatives `derive(w)` at `(x, u)` against dual numbers through `reference`:
+/// the Jacobians and the `w`-weighted Hessian within [`close`]; with every weight zero (a
+/// Gauss-Newton call) the same value and Jacobians and a Hessian that is exactly zero.
+/// Returns the weighted derivatives and the reference's value `F`.
+pub fn matches_dual_numbers<R, const NX: usize, const NU: usize, const NZ: usize>(
+    what: &str,
+    derive: impl Fn(&[f64; NX]) -> StepDerivatives<NX, NU>,
+    reference: &Discretized<R>,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    w: &[f64; NX],
+) -> Result<(StepDerivatives<NX, NU>, [f64; NX]), TestCaseError>
+where
+    R: Dynamics<NX, NU>,
+{
+    let (f, jac_ref, h_ref) = dual_reference::<R, NX, NU, NZ>(reference, x, u, w);
+    let s = derive(w);
+    let (jac, h) = joint::<NX, NU, NZ>(&s);
+    close(&format!("{what} [A B]"), &jac, &jac_ref)?;
+    close(&format!("{what} Hessian"), &h, &h_ref)?;
+    let g = derive(&[0.0; NX]);
+    let (jac_g, h_g) = joint::<NX, NU, NZ>(&g);
+    close(&format!("{what} [A B] without weights"), &jac_g, &jac_ref)?;
+    prop_assert_eq!(g.f, s.f, "{}: the value depends on the weights", what);
+    prop_assert_eq!(jac_g, jac, "{}: the Jacobians depend on the weights", what);
+    prop_assert!(h_g.iter().all(|&v| v == 0.0), "{}: {}", what, h_g);
+    Ok((s, f))
+}
+
 /// `[A B]` and the joint Hessian over `(x, u)` assembled from the blocks.
 pub fn joint<const NX: usize, const NU: usize, const NZ: usize>(
     s: &StepDerivatives<NX, NU>,
