@@ -113,6 +113,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use generated_unicycle::GeneratedUnicycle;
 use nalgebra::{Const, SMatrix};
 use num_dual::{Dual2SVec64, HyperDualSVec64};
+use recede::model::codegen::StepProgram;
 use recede::model::{Discretized, Dynamics, Integrator, Scalar, StepDerivatives, Unicycle};
 use std::hint::black_box;
 
@@ -212,6 +213,15 @@ fn derivatives(c: &mut Criterion) {
     group.bench_function("generated step, no weights", |b| {
         b.iter(|| whole.step_derivatives(black_box(&x), black_box(&u), black_box(&[0.0; 4])))
     });
+    let program = StepProgram::for_dynamics(&cart_pendulum::CartPendulum, Integrator::Rk4)
+        .expect("no branch");
+    let dt = cart_pendulum::DT;
+    group.bench_function("step program", |b| {
+        b.iter(|| program.derivatives(dt, black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.bench_function("step program, no weights", |b| {
+        b.iter(|| program.derivatives(dt, black_box(&x), black_box(&u), black_box(&[0.0; 4])))
+    });
     group.finish();
 
     let d = Discretized::new(
@@ -233,6 +243,30 @@ fn derivatives(c: &mut Criterion) {
     );
     group.bench_function("generated", |b| {
         b.iter(|| generated.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    let program = StepProgram::for_dynamics(&cart_pendulum::CartPendulum, Integrator::Euler)
+        .expect("no branch");
+    group.bench_function("step program", |b| {
+        b.iter(|| program.derivatives(dt, black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.finish();
+
+    let equations = cart_pendulum::equations();
+    let taped = Discretized::new(
+        cart_pendulum::EquationsOnTape(equations.clone()),
+        cart_pendulum::DT,
+        Integrator::Rk4,
+    );
+    let programmed = Discretized::new(equations, cart_pendulum::DT, Integrator::Rk4);
+    let mut group = c.benchmark_group("cart pendulum as equations, RK4");
+    group.bench_function("step tape", |b| {
+        b.iter(|| taped.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.bench_function("step program", |b| {
+        b.iter(|| programmed.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+    });
+    group.bench_function("step program, no weights", |b| {
+        b.iter(|| programmed.step_derivatives(black_box(&x), black_box(&u), black_box(&[0.0; 4])))
     });
     group.finish();
 
@@ -263,6 +297,10 @@ fn derivatives(c: &mut Criterion) {
         });
         group.bench_function("generated", |b| {
             b.iter(|| generated.step_derivatives(black_box(&x), black_box(&u), black_box(&w)))
+        });
+        let program = StepProgram::for_dynamics(&PlainUnicycle, integrator).expect("no branch");
+        group.bench_function("step program", |b| {
+            b.iter(|| program.derivatives(0.1, black_box(&x), black_box(&u), black_box(&w)))
         });
         group.finish();
     }

@@ -1,7 +1,7 @@
 //! The acados getting-started problem with recede: swing up the pendulum on a cart.
 //!
 //! ```sh
-//! cargo run --release -p recede --example pendulum [-- --json] [--gauss-newton] [--rti] [--generated | --generated-rhs]
+//! cargo run --release -p recede --example pendulum [-- --json] [--gauss-newton] [--rti] [--generated | --generated-rhs | --equations | --equations-tape]
 //! ```
 //!
 //! N = 20, Tf = 1 s, one RK4 step per interval, |F| <= 80, x0 = [0, pi, 0, 0], cost
@@ -9,7 +9,10 @@
 //! R = 2e-2 (the model in `support/cart_pendulum.rs`; its derivatives are automatic, on the
 //! operation tape, or with `--generated` the code `recede::model::codegen` generated from
 //! it: the whole RK4 step's derivatives; with `--generated-rhs` the right-hand side's,
-//! chained through the stages).
+//! chained through the stages). `--equations` writes the model as equations, as a scenario
+//! file does, whose derivatives come from the step program it records once
+//! (`recede::model::codegen::StepProgram`); `--equations-tape` leaves the same equations'
+//! derivatives to the tape, which records them at every point.
 //!
 //! - cold: every state x0, every control 0, solved repeatedly (median solve time);
 //! - closed loop: 100 steps of 50 ms, each a warm-started solve from the simulated state
@@ -40,7 +43,8 @@ use recede::ocp::{Ocp, TrackingOcp};
 use recede::solver::{HessianMode, Solver, SolverSettings};
 use std::time::Instant;
 use support::cart_pendulum::{
-    swing_up, swing_up_with, GeneratedCartPendulum, GeneratedRhsCartPendulum, X0,
+    equations, swing_up, swing_up_with, EquationsOnTape, GeneratedCartPendulum,
+    GeneratedRhsCartPendulum, X0,
 };
 
 /// The swing-up problem with the pendulum's derivatives on the tape or generated.
@@ -80,6 +84,10 @@ fn main() {
         run(swing_up_with(GeneratedCartPendulum));
     } else if std::env::args().any(|a| a == "--generated-rhs") {
         run(swing_up_with(GeneratedRhsCartPendulum));
+    } else if std::env::args().any(|a| a == "--equations") {
+        run(swing_up_with(equations()));
+    } else if std::env::args().any(|a| a == "--equations-tape") {
+        run(swing_up_with(EquationsOnTape(equations())));
     } else {
         run(swing_up());
     }

@@ -148,7 +148,7 @@ where
     }
     for integrator in [Integrator::Euler, Integrator::Rk4] {
         let step = Discretized::new(generated, dt, integrator);
-        matches_dual_numbers::<R, NX, NU, NZ>(
+        matches_dual_numbers::<_, NX, NU, NZ>(
             &format!("{integrator:?}"),
             |w| step.step_derivatives(&x, &u, w).expect("step derivatives"),
             &Discretized::new(reference, dt, integrator),

@@ -1,9 +1,10 @@
-//! Evaluating an equation model allocates nothing: the register file lives on the stack.
+//! Evaluating an equation model allocates nothing: the register file lives on the stack, and
+//! its step programs reuse the thread's scratch array.
 //! Counted with the shared counting allocator (`common/counting_alloc.rs`), this thread only.
 
 use num_dual::{Dual2SVec64, HyperDualSVec64};
 use recede::model::equations::{EquationDynamics, EquationModelSpec, Equations};
-use recede::model::Dynamics;
+use recede::model::{Discretized, Dynamics, Integrator};
 
 #[path = "common/counting_alloc.rs"]
 mod counting_alloc;
@@ -49,6 +50,25 @@ fn evaluation_does_not_allocate() {
     });
     assert!(sum.is_finite());
     assert_eq!(count, 0, "allocations during 300 evaluations");
+    // The step derivatives from the recorded programs: the thread's scratch array grows at
+    // the first call of each rule, and never again.
+    let w = [1.0, -0.5, 0.2, 0.1];
+    for rule in [Integrator::Euler, Integrator::Rk4] {
+        assert!(model.step_program(rule).is_some(), "{rule:?}: no program");
+        let step = Discretized::new(model.clone(), 0.05, rule);
+        let first = step.step_derivatives(&x, &[1.5], &w).expect("derivatives");
+        let count = allocations(|| {
+            for _ in 0..100 {
+                let d = step.step_derivatives(&x, &[1.5], &w).expect("derivatives");
+                sum += d.hxx[(1, 1)] + d.a[(2, 1)];
+            }
+        });
+        assert!(sum.is_finite() && first.hxx[(1, 1)] != 0.0);
+        assert_eq!(
+            count, 0,
+            "{rule:?}: allocations during 100 step derivatives"
+        );
+    }
     // The counter does count: building a model allocates.
     let building = allocations(|| {
         let _again = EquationDynamics::<4, 1>::new(&spec).unwrap();

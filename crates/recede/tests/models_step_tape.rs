@@ -28,7 +28,7 @@ fn agree<M: Dynamics<NX, NU> + Copy, const NX: usize, const NU: usize, const NZ:
         let d = Discretized::new(model, dt, integrator);
         // Without weights (Gauss-Newton) the tape skips the reverse sweep: the same value
         // and Jacobians, and a Hessian that is exactly zero (checked by the helper).
-        let (s, f) = matches_dual_numbers::<M, NX, NU, NZ>(
+        let (s, f) = matches_dual_numbers::<_, NX, NU, NZ>(
             &format!("{integrator:?}"),
             |w| d.step_derivatives(&x, &u, w).expect("step derivatives"),
             &d,

@@ -61,7 +61,7 @@ fn check_rule<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: u
 ) {
     let d = Discretized::new(model, dt, integrator);
     let s = d.step_derivatives(&x, &u, &w).expect("step derivatives");
-    let (f, jac_ref, h_ref) = dual_reference::<M, NX, NU, NZ>(&d, &x, &u, &w);
+    let (f, jac_ref, h_ref) = dual_reference::<_, NX, NU, NZ>(&d, &x, &u, &w);
     let (jac, h) = joint::<NX, NU, NZ>(&s);
     let scale = 1.0 + h_ref.amax();
     for (i, fi) in f.iter().enumerate() {

@@ -6,10 +6,14 @@
 //! (included with `#[path]`); no derivative is written by hand. [`CartPendulum`] leaves
 //! them to the tape; [`GeneratedCartPendulum`] returns the code that
 //! `recede::model::codegen` generated from it (`cart_pendulum_step.rs` and
-//! `cart_pendulum_derivatives.rs`, kept up to date by `tests/codegen.rs`).
+//! `cart_pendulum_derivatives.rs`, kept up to date by `tests/codegen.rs`). [`equations`] is
+//! the same model written as equations, as a scenario file gives it (its derivatives from
+//! the step programs it records once); [`EquationsOnTape`] hides those programs, so the
+//! tape records the equations at every point instead.
 
 #![allow(dead_code)]
 
+use recede::model::equations::{EquationDynamics, EquationModelSpec, Equations};
 use recede::model::{
     lift, Discretized, Dynamics, Integrator, RhsDerivatives, Scalar, StepDerivatives,
 };
@@ -152,4 +156,52 @@ pub fn swing_up_with<M: Dynamics<4, 1>>(model: M) -> TrackingOcp<Discretized<M>,
     ocp.control_bounds = Bounds::new([-FORCE_MAX], [FORCE_MAX]);
     ocp.initial_state = X0;
     ocp
+}
+
+/// The right-hand side as equations of the states `x, theta, v, omega`, the control `F`
+/// and the parameters `M, m, g, l`: the `pendulum` scenario's.
+pub const RHS_EQUATIONS: [&str; 4] = [
+    "v",
+    "omega",
+    "(-m*l*sin(theta)*omega^2 + m*g*cos(theta)*sin(theta) + F) / (M + m - m*cos(theta)^2)",
+    "(-m*l*cos(theta)*sin(theta)*omega^2 + F*cos(theta) + (M + m)*g*sin(theta)) \
+     / (l*(M + m - m*cos(theta)^2))",
+];
+
+/// An equation model of the cart pendulum's states, control and parameters with the given
+/// equations. No angle states, as in [`CartPendulum`]: the swing-up's cost is then acados'
+/// plain quadratic (a wrapped angle error would make it another problem).
+pub fn equation_spec(equations: Equations) -> EquationModelSpec {
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    EquationModelSpec {
+        states: names(&["x", "theta", "v", "omega"]),
+        controls: names(&["F"]),
+        parameters: vec![
+            ("M".into(), CART_MASS),
+            ("m".into(), BOB_MASS),
+            ("g".into(), GRAVITY),
+            ("l".into(), LENGTH),
+        ],
+        equations,
+        angles: vec![],
+        pose: None,
+    }
+}
+
+/// The cart pendulum written as equations ([`RHS_EQUATIONS`]).
+pub fn equations() -> EquationDynamics<4, 1> {
+    let rhs = RHS_EQUATIONS.map(String::from).to_vec();
+    EquationDynamics::new(&equation_spec(Equations::Rhs(rhs))).expect("valid equations")
+}
+
+/// An equation model without its step programs: the solver's derivatives come from the
+/// tape, which records the equations at every point (what equation models did before they
+/// recorded programs).
+#[derive(Debug, Clone)]
+pub struct EquationsOnTape(pub EquationDynamics<4, 1>);
+
+impl Dynamics<4, 1> for EquationsOnTape {
+    fn rhs<S: Scalar>(&self, x: &[S; 4], u: &[S; 1]) -> [S; 4] {
+        self.0.rhs(x, u)
+    }
 }

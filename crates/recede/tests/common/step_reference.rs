@@ -8,7 +8,7 @@
 use nalgebra::{Const, SMatrix, U1};
 use num_dual::Dual2SVec64;
 use proptest::prelude::*;
-use recede::model::{lift, Discretized, Dynamics, Scalar, StepDerivatives, Unicycle};
+use recede::model::{lift, Dynamics, Scalar, StepDerivatives, StepModel, Unicycle};
 
 /// The unicycle with only its right-hand side: a user model.
 #[derive(Clone, Copy)]
@@ -56,9 +56,9 @@ pub fn pendulum_point() -> impl Strategy<Value = ([f64; 4], [f64; 1], [f64; 4])>
 }
 
 /// `F`, its Jacobian `[A B]` and the Hessian of `w'F` over `(x, u)` by dual numbers through
-/// the step.
-pub fn dual_reference<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
-    d: &Discretized<M>,
+/// the step (a discretised model or a discrete map).
+pub fn dual_reference<M: StepModel<NX, NU>, const NX: usize, const NU: usize, const NZ: usize>(
+    d: &M,
     x: &[f64; NX],
     u: &[f64; NU],
     w: &[f64; NX],
@@ -88,13 +88,13 @@ pub fn dual_reference<M: Dynamics<NX, NU>, const NX: usize, const NU: usize, con
 pub fn matches_dual_numbers<R, const NX: usize, const NU: usize, const NZ: usize>(
     what: &str,
     derive: impl Fn(&[f64; NX]) -> StepDerivatives<NX, NU>,
-    reference: &Discretized<R>,
+    reference: &R,
     x: &[f64; NX],
     u: &[f64; NU],
     w: &[f64; NX],
 ) -> Result<(StepDerivatives<NX, NU>, [f64; NX]), TestCaseError>
 where
-    R: Dynamics<NX, NU>,
+    R: StepModel<NX, NU>,
 {
     let (f, jac_ref, h_ref) = dual_reference::<R, NX, NU, NZ>(reference, x, u, w);
     let s = derive(w);

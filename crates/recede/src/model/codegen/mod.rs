@@ -42,12 +42,18 @@
 //! assert!(source.contains("pub fn pendulum_step(dt: f64,"));
 //! ```
 //!
+//! For a model that is not compiled ahead of time (equations from a scenario file or from
+//! Python), [`StepProgram`] keeps the same recording as data: the whole step's sparse
+//! derivative program as index lists, run at every point without a compiler (a model written
+//! as equations records its own).
+//!
 //! The recording is symbolic, so it cannot follow a branch: a right-hand side that compares
 //! a value or takes its sign ([`CodegenError::Branches`]) stays on the tape. Anything read
 //! from the model as a plain `f64` (its parameters) is written into the code as a constant:
 //! regenerate when it changes.
 
 mod emit;
+mod program;
 mod record;
 
 use super::discrete::integrate;
@@ -56,6 +62,7 @@ use record::Sym;
 use std::fmt::Write;
 
 pub use super::discrete::ops::{Binary, Unary};
+pub use program::StepProgram;
 
 /// Why no code was generated.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -3,6 +3,13 @@
 //! differentiate it exactly, through the same automatic-differentiation path as a model
 //! written in Rust. No code generation and no compiler at run time.
 //!
+//! A model's whole Euler and RK4 steps (or its `next` map) are also recorded once, when the
+//! model is built, as step programs ([`crate::model::codegen::StepProgram`]): the sparse
+//! derivative program that generated code would be, kept as index lists and run at every
+//! point. The solver's step derivatives come from them, about 1.6x faster than recording
+//! the equations on the tape at every point on the cart pendulum's swing-up. Equations
+//! that branch on their values (`abs`, `min`, `max`) have no program and stay on the tape.
+//!
 //! # Grammar
 //!
 //! Numbers (`2`, `0.5`, `.5`, `1e-3`), names, `+ - * /`, powers `^` or `**` (right

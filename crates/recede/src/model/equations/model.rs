@@ -6,10 +6,12 @@ use super::error::{EquationError, Location};
 use super::lower::TapeBuilder;
 use super::parser::{is_identifier, Parser, CONSTANTS, FUNCTIONS};
 use super::tape::{Arg, Symbol, Tape};
+use crate::model::codegen::StepProgram;
 use crate::model::{
     Discretized, Dynamics, Integrator, PlanarPose, Scalar, StepDerivatives, StepModel,
 };
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// The equations of a model: continuous `xdot = f(x, u)` or a discrete map `x+ = F(x, u)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -287,6 +289,9 @@ impl EquationModel {
 pub struct EquationDynamics<const NX: usize, const NU: usize> {
     model: EquationModel,
     angles: [bool; NX],
+    /// The whole Euler and RK4 steps recorded as programs (`None` for equations that
+    /// branch: `abs`, `min`, `max`), shared by the clones.
+    programs: Option<Arc<[StepProgram<NX, NU>; 2]>>,
 }
 
 impl<const NX: usize, const NU: usize> EquationDynamics<NX, NU> {
@@ -306,12 +311,35 @@ impl<const NX: usize, const NU: usize> EquationDynamics<NX, NU> {
         }
         model.check_dims(NX, NU)?;
         let angles = std::array::from_fn(|i| model.angles[i]);
-        Ok(Self { model, angles })
+        let mut dynamics = Self {
+            model,
+            angles,
+            programs: None,
+        };
+        // Recorded once here, at no point in particular: the equations' operations do not
+        // depend on the values unless they branch, and then the tape records each point.
+        let euler = StepProgram::for_dynamics(&dynamics, Integrator::Euler);
+        let rk4 = StepProgram::for_dynamics(&dynamics, Integrator::Rk4);
+        if let (Ok(euler), Ok(rk4)) = (euler, rk4) {
+            dynamics.programs = Some(Arc::new([euler, rk4]));
+        }
+        Ok(dynamics)
     }
 
     /// The compiled model.
     pub fn model(&self) -> &EquationModel {
         &self.model
+    }
+
+    /// The recorded step program of `integrator`, which [`Dynamics::step_derivatives`]
+    /// runs; `None` for equations that branch on their values (`abs`, `min`, `max`),
+    /// whose steps are recorded afresh at every point instead.
+    pub fn step_program(&self, integrator: Integrator) -> Option<&StepProgram<NX, NU>> {
+        let programs = self.programs.as_deref()?;
+        Some(match integrator {
+            Integrator::Euler => &programs[0],
+            Integrator::Rk4 => &programs[1],
+        })
     }
 }
 
@@ -321,6 +349,17 @@ impl<const NX: usize, const NU: usize> Dynamics<NX, NU> for EquationDynamics<NX,
         let mut out = [S::zero(); NX];
         self.model.tape.eval_split(x, u, &mut out);
         out
+    }
+
+    fn step_derivatives(
+        &self,
+        dt: f64,
+        integrator: Integrator,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        w: &[f64; NX],
+    ) -> Option<StepDerivatives<NX, NU>> {
+        Some(self.step_program(integrator)?.derivatives(dt, x, u, w))
     }
 
     fn angle_states(&self) -> [bool; NX] {
@@ -347,6 +386,9 @@ impl<const NX: usize, const NU: usize> Dynamics<NX, NU> for EquationDynamics<NX,
 pub struct EquationMap<const NX: usize, const NU: usize> {
     model: EquationModel,
     angles: [bool; NX],
+    /// The map recorded as a program (`None` for equations that branch), shared by the
+    /// clones.
+    program: Option<Arc<StepProgram<NX, NU>>>,
 }
 
 impl<const NX: usize, const NU: usize> EquationMap<NX, NU> {
@@ -366,7 +408,20 @@ impl<const NX: usize, const NU: usize> EquationMap<NX, NU> {
         }
         model.check_dims(NX, NU)?;
         let angles = std::array::from_fn(|i| model.angles[i]);
-        Ok(Self { model, angles })
+        let mut map = Self {
+            model,
+            angles,
+            program: None,
+        };
+        map.program = StepProgram::for_map(&map).ok().map(Arc::new);
+        Ok(map)
+    }
+
+    /// The recorded program of the map, which [`StepModel::step_derivatives`] runs; `None`
+    /// for equations that branch on their values (`abs`, `min`, `max`), which the solver
+    /// differentiates with dual numbers instead.
+    pub fn step_program(&self) -> Option<&StepProgram<NX, NU>> {
+        self.program.as_deref()
     }
 
     /// The next state `F(x, u)`.
@@ -387,6 +442,16 @@ impl<const NX: usize, const NU: usize> StepModel<NX, NU> for EquationMap<NX, NU>
     #[inline]
     fn step<S: Scalar>(&self, x: &[S; NX], u: &[S; NU]) -> [S; NX] {
         self.next(x, u)
+    }
+
+    fn step_derivatives(
+        &self,
+        x: &[f64; NX],
+        u: &[f64; NU],
+        w: &[f64; NX],
+    ) -> Option<StepDerivatives<NX, NU>> {
+        // The map reads no sample time.
+        Some(self.step_program()?.derivatives(0.0, x, u, w))
     }
 
     fn angle_states(&self) -> [bool; NX] {
@@ -468,9 +533,7 @@ impl<const NX: usize, const NU: usize> StepModel<NX, NU> for EquationStep<NX, NU
     ) -> Option<StepDerivatives<NX, NU>> {
         match self {
             EquationStep::Continuous(d) => d.step_derivatives(x, u, w),
-            // The map is one evaluation of the tape: the solver's dual numbers through it
-            // are the derivatives (as for the Euler rule of a continuous model).
-            EquationStep::Discrete(_) => None,
+            EquationStep::Discrete(m) => m.step_derivatives(x, u, w),
         }
     }
 
