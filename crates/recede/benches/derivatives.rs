@@ -20,7 +20,14 @@
 //!   `tests/common/unicycle_derivatives.rs`), through the same propagation as hand-written
 //!   ones;
 //! - `generated step`: the whole discrete step's derivatives as straight-line code
-//!   (`support/cart_pendulum_step.rs`, RK4 over the pendulum's sample time).
+//!   (`support/cart_pendulum_step.rs`, RK4 over the pendulum's sample time);
+//! - `step program`: the same recording kept as data (`recede::model::codegen::StepProgram`)
+//!   and run at every point; in the group `cart pendulum as equations`, the pendulum written
+//!   as equations, whose derivatives come from its programs, against the same equations on
+//!   the step tape (what equation models used before). One run on 2026-12-22, load 2:
+//!   equations RK4 4.39 µs on the tape, 2.62 µs as a program; the Rust pendulum's RK4 step
+//!   2.4-2.6 µs on the tape and 2.4-3.0 µs as a program (three runs), its Euler step 690-698
+//!   ns and 496-510 ns; the unicycle's RK4 step 1.03-1.09 µs and 657-687 ns.
 //!
 //! 2026-12-21, the Hessian summed over the curved nodes instead of a forward-over-reverse
 //! sweep, no Hessian work without weights, the operand order checked at each push: one
