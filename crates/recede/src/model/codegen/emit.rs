@@ -105,7 +105,7 @@ fn unary_path(op: Unary) -> String {
 }
 
 /// Which of `binary`'s five partials `[a, b, aa, ab, bb]` can be nonzero.
-fn binary_nonzero(op: Binary) -> [bool; 5] {
+pub(super) fn binary_nonzero(op: Binary) -> [bool; 5] {
     match op {
         Binary::Add | Binary::Sub | Binary::Rem => [true, true, false, false, false],
         Binary::Mul => [true, true, false, true, false],
