@@ -7,9 +7,10 @@
 //!   weights the Hessian is exactly zero;
 //! - a discrete map recorded with `for_map`;
 //! - models written as equations run their programs (`rhs` for both rules, `next` maps),
-//!   while equations that branch (`min`, `max`, `abs`) have none and still agree through
-//!   the tape or dual numbers;
-//! - a model that branches is refused.
+//!   equations with `abs` (quadratic drag) have one too, while equations that branch
+//!   (`min`, `max`) have none and still agree through the tape or dual numbers;
+//! - a model that branches is refused;
+//! - the flop counts grow with the passes and the rule.
 
 #[path = "../examples/support/cart_pendulum.rs"]
 mod cart_pendulum;
@@ -106,6 +107,13 @@ fn clipped_rhs() -> Vec<String> {
         .collect()
 }
 
+/// A pendulum with quadratic drag on the cart, `abs(v)*v`: `abs` does not branch.
+fn drag_rhs() -> Vec<String> {
+    let mut rhs = pendulum_rhs();
+    rhs[2] = format!("{} - 0.3*abs(v)*v", rhs[2]);
+    rhs
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
@@ -170,6 +178,22 @@ proptest! {
         prop_assert_eq!(used, program.derivatives(0.0, &x, &u, &w));
     }
 
+    /// Equations with `abs` have programs, and on either side of the kink they match dual
+    /// numbers through the equations (whose `abs` is the dual number's own).
+    #[test]
+    fn abs_equations_run_programs((x, u, w) in pendulum_point()) {
+        let eq = EquationDynamics::<4, 1>::new(&cart_pendulum::equation_spec(Equations::Rhs(drag_rhs())))
+            .expect("valid");
+        for rule in RULES {
+            let program = eq.step_program(rule).expect("abs does not branch");
+            let step = Discretized::new(eq.clone(), 0.05, rule);
+            let used = step.step_derivatives(&x, &u, &w).expect("derivatives");
+            prop_assert_eq!(used, program.derivatives(0.05, &x, &u, &w));
+            let (what, plain) = (format!("drag {rule:?}"), step.step(&x, &u));
+            program_agrees::<_, 4, 1, 5>(&what, program, plain, &step, 0.05, x, u, w)?;
+        }
+    }
+
     /// Equations that clip with `min` and `max` have no program, and their derivatives
     /// still match dual numbers on the branch the point takes (the tape records each point).
     #[test]
@@ -224,4 +248,18 @@ fn a_model_that_branches_is_refused() {
         StepProgram::for_map(&map).unwrap_err(),
         CodegenError::Branches
     );
+}
+
+#[test]
+fn flop_counts_follow_the_passes() {
+    let rk4 = StepProgram::for_dynamics(&CartPendulum, Integrator::Rk4).expect("no branch");
+    let euler = StepProgram::for_dynamics(&CartPendulum, Integrator::Euler).expect("no branch");
+    for p in [&rk4, &euler] {
+        // Every operation writes at least its value; the Hessian passes only add.
+        assert!(p.flops(false) >= p.operations());
+        assert!(p.flops(true) > p.flops(false));
+    }
+    // Four right-hand sides and their chaining against one.
+    assert!(rk4.flops(false) > 3 * euler.flops(false));
+    assert!(rk4.flops(true) > 3 * euler.flops(true));
 }

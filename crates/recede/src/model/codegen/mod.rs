@@ -62,7 +62,7 @@ use record::Sym;
 use std::fmt::Write;
 
 pub use super::discrete::ops::{Binary, Unary};
-pub use program::StepProgram;
+pub use program::{OutputProgram, StepProgram};
 
 /// Why no code was generated.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

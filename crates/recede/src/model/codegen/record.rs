@@ -123,9 +123,21 @@ pub(super) fn record<const NX: usize, const NU: usize, const NP: usize>(
     z: &[f64],
     f: impl FnOnce(&[Sym; NX], &[Sym; NU], &[Sym; NP]) -> [Sym; NX],
 ) -> (Graph, [Operand; NX]) {
+    let (graph, out) = record_slice(&z[..NX + NU + NP], |z| {
+        let xs: [Sym; NX] = std::array::from_fn(|i| z[i]);
+        let us: [Sym; NU] = std::array::from_fn(|j| z[NX + j]);
+        let ps: [Sym; NP] = std::array::from_fn(|j| z[NX + NU + j]);
+        f(&xs, &us, &ps).to_vec()
+    });
+    (graph, std::array::from_fn(|i| out[i]))
+}
+
+/// Records `f` at the inputs `z`, with run-time sizes (a sensor's outputs): the graph and
+/// the outputs.
+pub(super) fn record_slice(z: &[f64], f: impl FnOnce(&[Sym]) -> Vec<Sym>) -> (Graph, Vec<Operand>) {
     GRAPH.with(|g| {
         *g.borrow_mut() = Some(Graph {
-            nodes: (0..NX + NU + NP).map(Op::Input).collect(),
+            nodes: (0..z.len()).map(Op::Input).collect(),
             inspected: false,
         })
     });
@@ -137,15 +149,16 @@ pub(super) fn record<const NX: usize, const NU: usize, const NP: usize>(
         }
     }
     let finish = Finish;
-    let input = |i: usize| Sym {
-        v: z[i],
-        op: Operand::Node(i as u32),
-    };
-    let xs: [Sym; NX] = std::array::from_fn(input);
-    let us: [Sym; NU] = std::array::from_fn(|j| input(NX + j));
-    let ps: [Sym; NP] = std::array::from_fn(|j| input(NX + NU + j));
-    let out = f(&xs, &us, &ps);
+    let inputs: Vec<Sym> = z
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| Sym {
+            v,
+            op: Operand::Node(i as u32),
+        })
+        .collect();
+    let out = f(&inputs);
     let graph = GRAPH.with(|g| g.borrow_mut().take()).unwrap_or_default();
     drop(finish);
-    (graph, out.map(|o| o.op))
+    (graph, out.iter().map(|o| o.op).collect())
 }

@@ -8,7 +8,8 @@
 //! derivative program that generated code would be, kept as index lists and run at every
 //! point. The solver's step derivatives come from them, about 1.6x faster than recording
 //! the equations on the tape at every point on the cart pendulum's swing-up. Equations
-//! that branch on their values (`abs`, `min`, `max`) have no program and stay on the tape.
+//! that branch on their values (`min`, `max`) have no program and stay on the tape; `abs`
+//! is an operation of its own (slope -1 or 1), so it does not branch.
 //!
 //! # Grammar
 //!
@@ -24,8 +25,8 @@
 //! constants and parameters are folded, common subexpressions are shared, integer powers
 //! use `powi` (exact for negative bases), and a register is reused once its value is dead.
 //! Evaluation keeps the register file on the stack (up to 64 registers): no allocation.
-//! `min`, `max` and `abs` pick a branch by the real part (their derivative is the picked
-//! branch's); a non-integer power of a negative number is NaN, as in Rust.
+//! `min` and `max` pick a branch by the real part (their derivative is the picked
+//! branch's), `abs` takes the sign of the real part; a non-integer power of a negative number is NaN, as in Rust.
 //!
 //! # Why a parser of our own
 //!

@@ -290,7 +290,7 @@ pub struct EquationDynamics<const NX: usize, const NU: usize> {
     model: EquationModel,
     angles: [bool; NX],
     /// The whole Euler and RK4 steps recorded as programs (`None` for equations that
-    /// branch: `abs`, `min`, `max`), shared by the clones.
+    /// branch: `min`, `max`), shared by the clones.
     programs: Option<Arc<[StepProgram<NX, NU>; 2]>>,
 }
 
@@ -332,7 +332,7 @@ impl<const NX: usize, const NU: usize> EquationDynamics<NX, NU> {
     }
 
     /// The recorded step program of `integrator`, which [`Dynamics::step_derivatives`]
-    /// runs; `None` for equations that branch on their values (`abs`, `min`, `max`),
+    /// runs; `None` for equations that branch on their values (`min`, `max`),
     /// whose steps are recorded afresh at every point instead.
     pub fn step_program(&self, integrator: Integrator) -> Option<&StepProgram<NX, NU>> {
         let programs = self.programs.as_deref()?;
@@ -418,7 +418,7 @@ impl<const NX: usize, const NU: usize> EquationMap<NX, NU> {
     }
 
     /// The recorded program of the map, which [`StepModel::step_derivatives`] runs; `None`
-    /// for equations that branch on their values (`abs`, `min`, `max`), which the solver
+    /// for equations that branch on their values (`min`, `max`), which the solver
     /// differentiates with dual numbers instead.
     pub fn step_program(&self) -> Option<&StepProgram<NX, NU>> {
         self.program.as_deref()

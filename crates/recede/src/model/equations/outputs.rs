@@ -4,7 +4,9 @@
 use super::error::EquationError;
 use super::model::{compile, symbols};
 use super::tape::Tape;
-use crate::model::{Measurement, Scalar};
+use crate::model::codegen::OutputProgram;
+use crate::model::{Measurement, OutputSink, Scalar};
+use std::sync::Arc;
 
 /// A sensor written as equations of the state: `y = h(x)`.
 #[derive(Debug, Clone, PartialEq)]
@@ -23,12 +25,19 @@ pub struct EquationOutputSpec {
 
 /// A sensor from equations with run-time dimensions: `outputs(x)` plus names and angle
 /// flags, ready to back a run-time measurement trait.
+///
+/// Its outputs are also recorded once, when it is built, as an [`OutputProgram`]: the
+/// estimator's derivatives of the outputs (each one's gradient and Hessian) come from it,
+/// not from dual numbers through the tape. Outputs with `min` or `max` branch on their
+/// values and have no program.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EquationOutputs {
     num_states: usize,
     tape: Tape,
     names: Vec<String>,
     angles: Vec<bool>,
+    /// The recorded outputs (`None` when they branch), shared by the clones.
+    program: Option<Arc<OutputProgram>>,
 }
 
 impl EquationOutputs {
@@ -60,12 +69,15 @@ impl EquationOutputs {
         } else {
             spec.names.clone()
         };
-        Ok(Self {
+        let mut outputs = Self {
             num_states: spec.states.len(),
             tape,
             names,
             angles: spec.angles.clone(),
-        })
+            program: None,
+        };
+        outputs.program = OutputProgram::for_equations(&outputs).ok().map(Arc::new);
+        Ok(outputs)
     }
 
     /// The number of states the outputs read.
@@ -100,6 +112,23 @@ impl EquationOutputs {
     /// The compiled tape.
     pub fn tape(&self) -> &Tape {
         &self.tape
+    }
+
+    /// The recorded program of the outputs, which [`Measurement::measure_derivatives`]
+    /// runs; `None` for outputs that branch on their values (`min`, `max`), which the
+    /// estimator differentiates with dual numbers instead.
+    pub fn program(&self) -> Option<&OutputProgram> {
+        self.program.as_deref()
+    }
+
+    /// Each output's value, gradient and Hessian at `x` from the program: `false` when the
+    /// outputs have none or `x` is not of this sensor's state dimension.
+    pub fn output_derivatives<const NX: usize>(
+        &self,
+        x: &[f64; NX],
+        sink: &mut OutputSink<'_, NX>,
+    ) -> bool {
+        self.program().is_some_and(|p| p.derivatives(x, sink))
     }
 }
 
@@ -138,6 +167,10 @@ impl<const NX: usize> Measurement<NX> for EquationMeasurement<NX> {
     #[inline]
     fn measure_into<S: Scalar>(&self, x: &[S; NX], y: &mut [S]) {
         self.outputs.outputs(x, y);
+    }
+
+    fn measure_derivatives(&self, x: &[f64; NX], sink: &mut OutputSink<'_, NX>) -> bool {
+        self.outputs.output_derivatives(x, sink)
     }
 
     fn angle_outputs(&self, out: &mut [bool]) {

@@ -242,13 +242,9 @@ pub(super) fn eval_op<S: Scalar>(op: Op, x: &S, y: &S) -> S {
         Op::Exp => x.exp(),
         Op::Ln => x.ln(),
         Op::Sqrt => x.sqrt(),
-        Op::Abs => {
-            if x.re() < 0.0 {
-                -*x
-            } else {
-                *x
-            }
-        }
+        // `abs` is the number's own (an operation with slope +-1 when recorded), not a
+        // comparison: a recording then sees no branch, and `abs` models get step programs.
+        Op::Abs => x.abs(),
         Op::Min => {
             if y.re() < x.re() {
                 *y

@@ -2,7 +2,7 @@
 //! joins a [`SensorSuite`](super::SensorSuite) like a built-in one.
 
 use crate::model::equations::EquationOutputs;
-use crate::model::{Measurement, Scalar};
+use crate::model::{Measurement, OutputSink, Scalar};
 
 impl<const NX: usize> Measurement<NX> for EquationOutputs {
     fn outputs(&self) -> usize {
@@ -12,6 +12,10 @@ impl<const NX: usize> Measurement<NX> for EquationOutputs {
     #[inline]
     fn measure_into<S: Scalar>(&self, x: &[S; NX], y: &mut [S]) {
         EquationOutputs::outputs(self, x, y);
+    }
+
+    fn measure_derivatives(&self, x: &[f64; NX], sink: &mut OutputSink<'_, NX>) -> bool {
+        self.output_derivatives(x, sink)
     }
 
     fn angle_outputs(&self, out: &mut [bool]) {

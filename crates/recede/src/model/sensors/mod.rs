@@ -136,7 +136,9 @@ impl<const NX: usize> Measurement<NX> for SensorSuite {
         }
     }
     fn measure_derivatives(&self, x: &[f64; NX], sink: &mut OutputSink<'_, NX>) -> bool {
-        // Every built-in sensor has hand-written derivatives.
+        // The built-in sensors have hand-written derivatives and equation sensors their
+        // programs; one without (equations with `min` or `max`) sends the whole suite to
+        // dual numbers.
         for (i, s) in self.sensors.iter().enumerate() {
             let offset = self.offsets[i];
             let mut shifted = |o: usize, h: f64, g: &_, hh: &_| sink(offset + o, h, g, hh);

@@ -54,6 +54,19 @@ pub(super) enum Eval {
     },
 }
 
+impl Eval {
+    /// The values and partials the instruction writes, each counted as one floating-point
+    /// operation (an elementary function too).
+    pub(super) fn flops(&self) -> usize {
+        match self {
+            Eval::Add { .. } | Eval::Sub { .. } | Eval::Mul { .. } | Eval::Div { .. } => 1,
+            Eval::Neg { .. } => 1,
+            Eval::Unary { .. } => 3,
+            Eval::SinCos { .. } | Eval::Binary { .. } => 6,
+        }
+    }
+}
+
 /// The value pass.
 ///
 /// # Safety
@@ -160,6 +173,11 @@ impl Pairs {
         self.entries.iter().flatten().all(|&i| (i as usize) < slots)
     }
 
+    /// The floating-point operations of one run: two products and a sum per entry.
+    pub(super) fn flops(&self) -> usize {
+        3 * self.entries.len()
+    }
+
     /// Computes every entry in order.
     ///
     /// # Safety
@@ -198,6 +216,12 @@ impl Sums {
         tiled
             && self.ends.iter().all(|&(d, _)| d < n)
             && self.terms.iter().flatten().all(|&i| i < n)
+    }
+
+    /// The floating-point operations of one run: two products and a sum per term, and
+    /// the three sums that join an entry's four partial sums.
+    pub(super) fn flops(&self) -> usize {
+        3 * self.terms.len() + 3 * self.ends.len()
     }
 
     /// Computes every entry in order.

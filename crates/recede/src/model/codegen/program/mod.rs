@@ -29,6 +29,7 @@
 
 mod build;
 mod kernels;
+mod outputs;
 
 use super::record::{self, Sym};
 use super::CodegenError;
@@ -36,6 +37,8 @@ use crate::model::discrete::integrate;
 use crate::model::{Dynamics, Integrator, StepDerivatives, StepModel};
 use kernels::{evaluate, Eval, Pairs, Sums};
 use std::cell::RefCell;
+
+pub use outputs::OutputProgram;
 
 /// The slot holding `0.0`.
 const ZERO: u32 = 0;
@@ -106,6 +109,17 @@ impl Program {
         self.evals.len()
     }
 
+    /// The floating-point operations of one run, with the Hessian passes when `weighted`.
+    pub(super) fn flops(&self, weighted: bool) -> usize {
+        let values: usize = self.evals.iter().map(Eval::flops).sum();
+        let first = values + self.tangents.flops();
+        if weighted {
+            first + self.adjoints.flops() + self.curvatures.flops() + self.hessian.flops()
+        } else {
+            first
+        }
+    }
+
     /// Runs the program at `inputs` (`self.inputs` entries) and `parameters`, with output
     /// weights `w` (`self.outputs` entries, or none), and hands the scratch array to `read`
     /// with a view of where the results are.
@@ -119,20 +133,7 @@ impl Program {
     ) -> R {
         SCRATCH.with(|cell| {
             let mut guard = cell.borrow_mut();
-            let s = &mut *guard;
-            if s.len() < self.slots {
-                s.resize(self.slots, 0.0);
-            }
-            let s = &mut s[..self.slots];
-            s[..self.constants.len()].copy_from_slice(&self.constants);
-            let mut at = self.input_slot as usize;
-            for block in inputs {
-                s[at..at + block.len()].copy_from_slice(block);
-                at += block.len();
-            }
-            s[at..at + parameters.len()].copy_from_slice(parameters);
-            let ws = self.weight_slot as usize;
-            s[ws..ws + w.len()].copy_from_slice(w);
+            let s = self.load(&mut guard, inputs, parameters, w);
             // SAFETY (for the kernels): every slot an instruction names is below
             // `self.slots` (checked when the program was built), the length of `s`.
             unsafe {
@@ -145,6 +146,60 @@ impl Program {
                 }
             }
             read(s)
+        })
+    }
+
+    /// The scratch array sized for the program, with the constants, `inputs` (blocks one
+    /// after the other), `parameters` and the first weights `w` in their slots.
+    fn load<'s>(
+        &self,
+        scratch: &'s mut Vec<f64>,
+        inputs: &[&[f64]],
+        parameters: &[f64],
+        w: &[f64],
+    ) -> &'s mut [f64] {
+        if scratch.len() < self.slots {
+            scratch.resize(self.slots, 0.0);
+        }
+        let s = &mut scratch[..self.slots];
+        s[..self.constants.len()].copy_from_slice(&self.constants);
+        let mut at = self.input_slot as usize;
+        for block in inputs {
+            s[at..at + block.len()].copy_from_slice(block);
+            at += block.len();
+        }
+        s[at..at + parameters.len()].copy_from_slice(parameters);
+        let ws = self.weight_slot as usize;
+        s[ws..ws + w.len()].copy_from_slice(w);
+        s
+    }
+
+    /// Runs the value and tangent passes at `inputs`, then the Hessian passes once per
+    /// output with that output's weight alone (1, the others 0), handing the scratch array
+    /// to `each(output, s)` after each: every output's own Hessian.
+    fn run_per_output(&self, inputs: &[f64], mut each: impl FnMut(usize, &[f64])) {
+        SCRATCH.with(|cell| {
+            let mut guard = cell.borrow_mut();
+            let s = self.load(&mut guard, &[inputs], &[], &[]);
+            let ws = self.weight_slot as usize;
+            // SAFETY: as in `run`.
+            unsafe {
+                evaluate(&self.evals, s);
+                self.tangents.run(s);
+            }
+            for i in 0..self.outputs {
+                let weights = &mut s[ws..ws + self.outputs];
+                weights.fill(0.0);
+                weights[i] = 1.0;
+                // SAFETY: as in `run`. Each pass assigns its slots afresh, so the passes of
+                // the previous output leave nothing behind.
+                unsafe {
+                    self.adjoints.run(s);
+                    self.curvatures.run(s);
+                    self.hessian.run(s);
+                }
+                each(i, s);
+            }
         })
     }
 }
@@ -204,6 +259,15 @@ impl<const NX: usize, const NU: usize> StepProgram<NX, NU> {
     /// The number of elementary operations the program evaluates at each point.
     pub fn operations(&self) -> usize {
         self.program.operations()
+    }
+
+    /// The floating-point operations of one [`StepProgram::derivatives`] call: with the
+    /// Hessian when `weighted` (a nonzero weight), else the value and Jacobians only. Each
+    /// product and sum counts one, and so does each value or local partial of the value
+    /// pass (an elementary function too): the arithmetic the program executes, which the
+    /// benches set against its time.
+    pub fn flops(&self, weighted: bool) -> usize {
+        self.program.flops(weighted)
     }
 
     /// `F(x, u)` over the sample time `dt` (ignored by a program of a discrete map), its
