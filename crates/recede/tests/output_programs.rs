@@ -10,7 +10,8 @@
 //! - The estimator's stage cost through an equation sensor is the one through dual
 //!   numbers, and a suite that mixes a built-in sensor with an equation sensor keeps its
 //!   derivatives (before, one sensor without them sent the suite to dual numbers).
-//! - Running the program allocates nothing after the first call.
+//! - Each output runs only the operations it depends on, and running the programs
+//!   allocates nothing after the first call.
 
 #[path = "common/counting_alloc.rs"]
 mod counting_alloc;
@@ -290,4 +291,20 @@ fn running_a_program_does_not_allocate() {
     });
     assert!(sum.is_finite());
     assert_eq!(count, 0, "allocations during 100 runs");
+}
+
+#[test]
+fn each_output_runs_only_the_operations_it_depends_on() {
+    let sensor = EquationOutputs::new(&EquationOutputSpec {
+        states: names(&["x", "y"]),
+        parameters: Vec::new(),
+        outputs: names(&["x", "sin(y)*exp(y)"]),
+        names: Vec::new(),
+        angles: vec![false, false],
+    })
+    .expect("valid");
+    let program = sensor.program().expect("program");
+    // The state itself costs nothing; the product its three operations, once.
+    assert_eq!(program.operations(), 3);
+    assert!(program.flops() > 3);
 }

@@ -51,6 +51,55 @@ pub(super) struct Graph {
     pub(super) inspected: bool,
 }
 
+impl Graph {
+    /// The part of the graph that `output` depends on, every input kept in its place: the
+    /// nodes renumbered in their order, and `output` in the new numbering.
+    pub(super) fn cone(&self, output: Operand) -> (Graph, Operand) {
+        let mut needed = vec![false; self.nodes.len()];
+        if let Operand::Node(k) = output {
+            needed[k as usize] = true;
+        }
+        for k in (0..self.nodes.len()).rev() {
+            if !needed[k] {
+                continue;
+            }
+            let operands = match self.nodes[k] {
+                Op::Input(_) => [None, None],
+                Op::Unary(_, a) => [Some(a), None],
+                Op::Binary(_, a, b) => [Some(a), Some(b)],
+            };
+            for o in operands.into_iter().flatten() {
+                if let Operand::Node(a) = o {
+                    needed[a as usize] = true;
+                }
+            }
+        }
+        let mut renumbered = vec![0u32; self.nodes.len()];
+        let mut nodes = Vec::new();
+        let new = |o: Operand, renumbered: &[u32]| match o {
+            Operand::Node(a) => Operand::Node(renumbered[a as usize]),
+            c => c,
+        };
+        for (k, op) in self.nodes.iter().enumerate() {
+            let keep = matches!(op, Op::Input(_)) || needed[k];
+            if !keep {
+                continue;
+            }
+            renumbered[k] = nodes.len() as u32;
+            nodes.push(match *op {
+                Op::Input(i) => Op::Input(i),
+                Op::Unary(u, a) => Op::Unary(u, new(a, &renumbered)),
+                Op::Binary(b, x, y) => Op::Binary(b, new(x, &renumbered), new(y, &renumbered)),
+            });
+        }
+        let graph = Graph {
+            nodes,
+            inspected: self.inspected,
+        };
+        (graph, new(output, &renumbered))
+    }
+}
+
 thread_local! {
     static GRAPH: RefCell<Option<Graph>> = const { RefCell::new(None) };
 }

@@ -173,35 +173,6 @@ impl Program {
         s[ws..ws + w.len()].copy_from_slice(w);
         s
     }
-
-    /// Runs the value and tangent passes at `inputs`, then the Hessian passes once per
-    /// output with that output's weight alone (1, the others 0), handing the scratch array
-    /// to `each(output, s)` after each: every output's own Hessian.
-    fn run_per_output(&self, inputs: &[f64], mut each: impl FnMut(usize, &[f64])) {
-        SCRATCH.with(|cell| {
-            let mut guard = cell.borrow_mut();
-            let s = self.load(&mut guard, &[inputs], &[], &[]);
-            let ws = self.weight_slot as usize;
-            // SAFETY: as in `run`.
-            unsafe {
-                evaluate(&self.evals, s);
-                self.tangents.run(s);
-            }
-            for i in 0..self.outputs {
-                let weights = &mut s[ws..ws + self.outputs];
-                weights.fill(0.0);
-                weights[i] = 1.0;
-                // SAFETY: as in `run`. Each pass assigns its slots afresh, so the passes of
-                // the previous output leave nothing behind.
-                unsafe {
-                    self.adjoints.run(s);
-                    self.curvatures.run(s);
-                    self.hessian.run(s);
-                }
-                each(i, s);
-            }
-        })
-    }
 }
 
 thread_local! {

@@ -1,4 +1,4 @@
-//! A sensor's outputs `y = h(x)` as a program: what [`super::StepProgram`] is for a step,
+//! A sensor's outputs `y = h(x)` as programs: what [`super::StepProgram`] is for a step,
 //! with one Hessian per output (what [`crate::model::Measurement::measure_derivatives`]
 //! hands on) instead of one weighted sum.
 
@@ -9,9 +9,13 @@ use crate::model::equations::EquationOutputs;
 use crate::model::{Measurement, OutputSink};
 use nalgebra::{SMatrix, SVector};
 
-/// The outputs `y = h(x)` of a sensor of `states` states, recorded once and run as a
-/// program of flat index lists at every point: each output's value, gradient and Hessian,
+/// The outputs `y = h(x)` of a sensor of `states` states, recorded once and run as
+/// programs of flat index lists at every point: each output's value, gradient and Hessian,
 /// with only their structurally nonzero entries computed.
+///
+/// Each output has a program of its own over the operations it depends on (its cone), so
+/// that an output's Hessian costs its own reverse passes only; the subexpressions that
+/// outputs share (the offsets to one landmark) are evaluated once per output.
 ///
 /// The sizes are run-time ones, as a sensor's number of outputs is: a sensor written as
 /// equations ([`EquationOutputs`]) keeps one, and so can a Rust sensor
@@ -19,7 +23,9 @@ use nalgebra::{SMatrix, SVector};
 /// [`Measurement::measure_derivatives`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputProgram {
-    program: Program,
+    states: usize,
+    /// One program per output, each with a single output.
+    programs: Vec<Program>,
 }
 
 impl OutputProgram {
@@ -56,55 +62,63 @@ impl OutputProgram {
         if graph.inspected {
             return Err(CodegenError::Branches);
         }
-        Ok(Self {
-            program: Program::new(&graph, &outputs, states, 0),
-        })
+        let programs = outputs
+            .iter()
+            .map(|&o| {
+                let (cone, output) = graph.cone(o);
+                Program::new(&cone, &[output], states, 0)
+            })
+            .collect();
+        Ok(Self { states, programs })
     }
 
     /// The number of states the outputs read.
     pub fn states(&self) -> usize {
-        self.program.inputs
+        self.states
     }
 
     /// The number of outputs.
     pub fn outputs(&self) -> usize {
-        self.program.outputs
+        self.programs.len()
     }
 
-    /// The number of elementary operations the program evaluates at each point.
+    /// The number of elementary operations the programs evaluate at each point (an
+    /// operation that several outputs share counts once per output).
     pub fn operations(&self) -> usize {
-        self.program.operations()
+        self.programs.iter().map(Program::operations).sum()
+    }
+
+    /// The floating-point operations of one [`OutputProgram::derivatives`] call, counted as
+    /// [`super::StepProgram::flops`] counts them.
+    pub fn flops(&self) -> usize {
+        self.programs.iter().map(|p| p.flops(true)).sum()
     }
 
     /// Calls `sink(i, h_i, grad h_i, hess h_i)` for every output `i` at `x`, in order, and
     /// returns `true`; `false` (and no call) when `NX` is not [`OutputProgram::states`].
-    ///
-    /// The value and gradients come from one forward run; each Hessian costs one run of
-    /// the reverse passes with that output's weight alone.
     pub fn derivatives<const NX: usize>(
         &self,
         x: &[f64; NX],
         sink: &mut OutputSink<'_, NX>,
     ) -> bool {
-        let p = &self.program;
-        if NX != p.inputs {
+        if NX != self.states {
             return false;
         }
-        p.run_per_output(x, |i, s| {
-            let mut grad = SVector::<f64, NX>::zeros();
-            for &(o, j, t) in &p.jacobian {
-                if o as usize == i {
+        for (i, p) in self.programs.iter().enumerate() {
+            p.run(&[x], &[], &[1.0], true, |s| {
+                let mut grad = SVector::<f64, NX>::zeros();
+                for &(_, j, t) in &p.jacobian {
                     grad[j as usize] = s[t as usize];
                 }
-            }
-            let mut hess = SMatrix::<f64, NX, NX>::zeros();
-            for &(r, c, h) in &p.hessian_entries {
-                let (r, c, h) = (r as usize, c as usize, s[h as usize]);
-                hess[(r, c)] = h;
-                hess[(c, r)] = h;
-            }
-            sink(i, s[p.values[i] as usize], &grad, &hess);
-        });
+                let mut hess = SMatrix::<f64, NX, NX>::zeros();
+                for &(r, c, h) in &p.hessian_entries {
+                    let (r, c, h) = (r as usize, c as usize, s[h as usize]);
+                    hess[(r, c)] = h;
+                    hess[(c, r)] = h;
+                }
+                sink(i, s[p.values[0] as usize], &grad, &hess);
+            });
+        }
         true
     }
 }
