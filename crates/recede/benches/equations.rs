@@ -1,14 +1,22 @@
 //! Equation models against the same model in Rust: MPC solve times of the seed problem with
 //! the unicycle written as equations and with a Rust unicycle that leaves derivatives to
 //! automatic differentiation (the same path the tape takes), plus one dual-number `rhs`
-//! evaluation and the parse-and-compile time of a model.
+//! evaluation and the parse-and-compile time of a model; and a sensor written as equations
+//! (range and bearing to three landmarks), its output program against hyper-dual numbers
+//! and against the built-in sensor's hand-written derivatives.
 //!
 //! `cargo bench -p recede --bench equations`
 
 use criterion::{criterion_group, BatchSize, Criterion};
+use nalgebra::{SMatrix, SVector};
 use num_dual::{Dual2SVec64, HyperDualSVec64};
-use recede::model::equations::{EquationDynamics, EquationModel, EquationModelSpec, Equations};
-use recede::model::{Discretized, Dynamics, Integrator, Scalar, Unicycle};
+use recede::model::equations::{
+    EquationDynamics, EquationModel, EquationModelSpec, EquationOutputSpec, EquationOutputs,
+    Equations,
+};
+use recede::model::{
+    Discretized, Dynamics, Integrator, Measurement, RangeBearing, Scalar, Unicycle,
+};
 use recede::mpc::{Mpc, TrackingMpc};
 use recede::ocp::{Bounds, TrackingOcp};
 use recede::solver::SolverSettings;
@@ -153,6 +161,61 @@ fn evaluations(c: &mut Criterion) {
     });
 }
 
+/// A sensor written as equations, per stage: each output's value, gradient and Hessian
+/// from its output program (what the MHE runs) against hyper-dual numbers through the tape
+/// (what it ran before), and the built-in range-bearing sensor's hand-written derivatives.
+fn sensors(c: &mut Criterion) {
+    let landmarks = [[0.0, 2.0], [2.0, 0.0], [3.0, 3.0]];
+    let mut outputs = Vec::new();
+    for [lx, ly] in landmarks {
+        outputs.push(format!("hypot(px - {lx}, py - {ly})"));
+        outputs.push(format!("atan2(py - {ly}, px - {lx})"));
+    }
+    let equations = EquationOutputs::new(&EquationOutputSpec {
+        states: names(&["px", "py", "theta"]),
+        parameters: Vec::new(),
+        angles: (0..outputs.len()).map(|i| i % 2 == 1).collect(),
+        outputs,
+        names: Vec::new(),
+    })
+    .unwrap();
+    let hand = RangeBearing::new(landmarks.to_vec(), [0, 1]);
+    let x = [0.3, -0.2, 0.7];
+    let mut sum = 0.0;
+    let mut group = c.benchmark_group("range and bearing to 3 landmarks, per stage");
+    group.measurement_time(Duration::from_secs(2));
+    group.bench_function("equations, output program", |b| {
+        b.iter(|| {
+            let mut sink = |_: usize, h: f64, g: &SVector<f64, 3>, hh: &SMatrix<f64, 3, 3>| {
+                sum += h + g[0] + hh[(0, 1)]
+            };
+            Measurement::<3>::measure_derivatives(&equations, black_box(&x), &mut sink)
+        })
+    });
+    group.bench_function("equations, hyper-dual numbers", |b| {
+        b.iter(|| {
+            let xd: [HyperDualSVec64<3, 3>; 3] = std::array::from_fn(|i| {
+                HyperDualSVec64::from_re(black_box(x)[i])
+                    .derivative1(i)
+                    .derivative2(i)
+            });
+            let mut y = [HyperDualSVec64::<3, 3>::from_re(0.0); 6];
+            Measurement::<3>::measure_into(&equations, &xd, &mut y);
+            black_box(y)
+        })
+    });
+    group.bench_function("built-in, hand-written", |b| {
+        b.iter(|| {
+            let mut sink = |_: usize, h: f64, g: &SVector<f64, 3>, hh: &SMatrix<f64, 3, 3>| {
+                sum += h + g[0] + hh[(0, 1)]
+            };
+            Measurement::<3>::measure_derivatives(&hand, black_box(&x), &mut sink)
+        })
+    });
+    group.finish();
+    black_box(sum);
+}
+
 /// Interleaved warm and cold solves, 300 each: on a shared, loaded machine the criterion
 /// groups above run one after the other under different load, so this prints the best and
 /// median times and their ratios measured under the same conditions.
@@ -198,7 +261,7 @@ fn interleaved_ratio() {
     }
 }
 
-criterion_group!(benches, solves, evaluations);
+criterion_group!(benches, solves, evaluations, sensors);
 
 fn main() {
     interleaved_ratio();
