@@ -84,10 +84,32 @@ fn the_equation_unicycle_reproduces_the_built_in_one() {
     assert_same_run(&cwd, "workshop", "eq.toml");
 }
 
+/// The shipped `docs/scenarios/NAME`.
+fn docs_scenario(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs/scenarios")
+        .join(name)
+}
+
+#[test]
+fn an_equation_range_bearing_sensor_reproduces_the_built_in_one() {
+    // Range and bearing to three beacons written as equations (the MHE's derivatives from
+    // the output program: per-output gradients, one weighted Hessian sweep) against the
+    // built-in sensor's hand-written derivatives, same beacons, same noise.
+    let cwd = fresh_dir("equations_range_bearing");
+    for file in ["landmarks-offset.toml", "landmarks-equations.toml"] {
+        fs::copy(docs_scenario(file), cwd.join(file)).unwrap();
+    }
+    assert_same_run(
+        &cwd,
+        "./landmarks-offset.toml",
+        "./landmarks-equations.toml",
+    );
+}
+
 /// The shipped `docs/scenarios/unicycle-discrete.toml`.
 fn discrete_file() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../docs/scenarios/unicycle-discrete.toml")
+    docs_scenario("unicycle-discrete.toml")
 }
 
 #[test]

@@ -2,8 +2,9 @@
 //! the unicycle written as equations and with a Rust unicycle that leaves derivatives to
 //! automatic differentiation (the same path the tape takes), plus one dual-number `rhs`
 //! evaluation and the parse-and-compile time of a model; and a sensor written as equations
-//! (range and bearing to three landmarks), its output program against hyper-dual numbers
-//! and against the built-in sensor's hand-written derivatives.
+//! (range and bearing to three landmarks), its output programs against hyper-dual numbers
+//! and against the built-in sensor's hand-written derivatives: each output's Hessian, and
+//! the weighted sum of the Hessians that the estimator's cost asks for.
 //!
 //! `cargo bench -p recede --bench equations`
 
@@ -162,8 +163,11 @@ fn evaluations(c: &mut Criterion) {
 }
 
 /// A sensor written as equations, per stage: each output's value, gradient and Hessian
-/// from its output program (what the MHE runs) against hyper-dual numbers through the tape
-/// (what it ran before), and the built-in range-bearing sensor's hand-written derivatives.
+/// from its output programs against hyper-dual numbers through the tape (what the MHE ran
+/// before them), and the built-in range-bearing sensor's hand-written derivatives; then
+/// the values, gradients and weighted Hessian sum that the MHE's cost asks for
+/// (`measure_weighted`: one sweep of the whole program for the equations, the hand-written
+/// Hessians summed for the built-in sensor).
 fn sensors(c: &mut Criterion) {
     let landmarks = [[0.0, 2.0], [2.0, 0.0], [3.0, 3.0]];
     let mut outputs = Vec::new();
@@ -212,8 +216,27 @@ fn sensors(c: &mut Criterion) {
             Measurement::<3>::measure_derivatives(&hand, black_box(&x), &mut sink)
         })
     });
+    let mut hessian = SMatrix::<f64, 3, 3>::zeros();
+    group.bench_function("equations, weighted sum (one sweep)", |b| {
+        b.iter(|| {
+            let mut weigh = |i: usize, h: f64, g: &SVector<f64, 3>| {
+                sum += h + g[0];
+                0.3 + 0.1 * i as f64
+            };
+            Measurement::<3>::measure_weighted(&equations, black_box(&x), &mut weigh, &mut hessian)
+        })
+    });
+    group.bench_function("built-in, weighted sum", |b| {
+        b.iter(|| {
+            let mut weigh = |i: usize, h: f64, g: &SVector<f64, 3>| {
+                sum += h + g[0];
+                0.3 + 0.1 * i as f64
+            };
+            Measurement::<3>::measure_weighted(&hand, black_box(&x), &mut weigh, &mut hessian)
+        })
+    });
     group.finish();
-    black_box(sum);
+    black_box((sum, hessian));
 }
 
 /// Interleaved warm and cold solves, 300 each: on a shared, loaded machine the criterion

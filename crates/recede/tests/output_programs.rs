@@ -10,6 +10,11 @@
 //! - The estimator's stage cost through an equation sensor is the one through dual
 //!   numbers, and a suite that mixes a built-in sensor with an equation sensor keeps its
 //!   derivatives (before, one sensor without them sent the suite to dual numbers).
+//! - The outputs' Hessians summed with weights chosen from their values
+//!   (`Measurement::measure_weighted`, one reverse sweep of the whole program) match
+//!   hyper-dual numbers, add to what the matrix held, skip the sweep when every weight is
+//!   zero, and agree with the per-output Hessians summed in a suite; the estimator's cost
+//!   with a pseudo-Huber loss through it is the dual numbers' one.
 //! - Each output runs only the operations it depends on, and running the programs
 //!   allocates nothing after the first call.
 
@@ -24,9 +29,9 @@ use recede::model::codegen::{CodegenError, OutputProgram};
 use recede::model::equations::{EquationOutputSpec, EquationOutputs};
 use recede::model::{
     Discretized, Heading, Integrator, Measurement, OutputSink, PositionFix, RangeBearing, Scalar,
-    Sensor, SensorSuite, Unicycle,
+    Sensor, SensorSuite, Unicycle, WeightedOutputSink,
 };
-use recede::ocp::{CostDerivatives, MheProblem, Ocp};
+use recede::ocp::{CostDerivatives, Loss, MheProblem, Ocp};
 
 fn names(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
@@ -126,6 +131,53 @@ fn agrees<M: Measurement<NX>, R: Measurement<NX>, const NX: usize>(
     Ok(())
 }
 
+/// A weight that depends on the output's index and value (as an estimator's `-2 w r`
+/// does), zero for output 3.
+fn weight_of(i: usize, h: f64) -> f64 {
+    if i == 3 {
+        0.0
+    } else {
+        (i as f64 - 2.5) * (1.0 + 0.5 * h.sin())
+    }
+}
+
+/// One output handed to the weights: its index, value and gradient.
+type Weighed<const NX: usize> = (usize, f64, SVector<f64, NX>);
+
+/// `sensor.measure_weighted` at `x` with [`weight_of`], from a start of `start`: the calls'
+/// `(index, value, gradient)` in order and the matrix after.
+fn weighted<M: Measurement<NX>, const NX: usize>(
+    sensor: &M,
+    x: &[f64; NX],
+    start: SMatrix<f64, NX, NX>,
+) -> Option<(Vec<Weighed<NX>>, SMatrix<f64, NX, NX>)> {
+    let mut seen = Vec::new();
+    let mut hessian = start;
+    let mut weigh = |i: usize, h: f64, g: &SVector<f64, NX>| {
+        seen.push((i, h, *g));
+        weight_of(i, h)
+    };
+    sensor
+        .measure_weighted(x, &mut weigh, &mut hessian)
+        .then_some((seen, hessian))
+}
+
+/// Keeps a sensor's per-output derivatives but not its own weighted sum: the trait's
+/// default sums the per-output Hessians instead.
+struct PerOutput<M>(M);
+
+impl<M: Measurement<NX>, const NX: usize> Measurement<NX> for PerOutput<M> {
+    fn outputs(&self) -> usize {
+        self.0.outputs()
+    }
+    fn measure_into<S: Scalar>(&self, x: &[S; NX], y: &mut [S]) {
+        self.0.measure_into(x, y)
+    }
+    fn measure_derivatives(&self, x: &[f64; NX], sink: &mut OutputSink<'_, NX>) -> bool {
+        self.0.measure_derivatives(x, sink)
+    }
+}
+
 /// Hides a sensor's derivatives: the estimator differentiates it with dual numbers.
 struct Hidden<M>(M);
 
@@ -171,16 +223,55 @@ proptest! {
         agrees::<_, _, 4>(&recorded, &heading, x)?;
     }
 
+    /// One sweep of the whole program weighted by values it computed: the values and
+    /// gradients handed to the weights and the summed Hessian (added to what the matrix
+    /// held) are the hyper-dual numbers'.
+    #[test]
+    fn weighted_hessian_sums_match_dual_numbers(
+        p in proptest::array::uniform2(-4.0..4.0f64),
+        theta in -4.0..4.0f64,
+        v in -3.0..3.0f64,
+    ) {
+        let sensor = rich_sensor();
+        let x = [p[0], p[1], theta, v];
+        let start = SMatrix::<f64, 4, 4>::from_fn(|i, j| 0.1 * (i + j) as f64);
+        let (seen, hessian) = weighted::<_, 4>(&sensor, &x, start).expect("a program");
+        let xd: [HyperDualSVec64<4, 4>; 4] =
+            std::array::from_fn(|i| HyperDualSVec64::from_re(x[i]).derivative1(i).derivative2(i));
+        let mut y = vec![HyperDualSVec64::<4, 4>::from_re(0.0); 6];
+        Hidden(sensor).measure_into(&xd, &mut y);
+        prop_assert_eq!(seen.iter().map(|s| s.0).collect::<Vec<_>>(), (0..6).collect::<Vec<_>>());
+        let mut expected = start;
+        for ((i, h, g), yi) in seen.iter().zip(&y) {
+            let g_ref = yi.eps1.unwrap_generic(Const::<4>, U1);
+            prop_assert!((h - yi.re).abs() <= 1e-13 * (1.0 + yi.re.abs()), "output {}", i);
+            prop_assert!((g - g_ref).amax() <= 1e-11 * (1.0 + g_ref.amax()), "output {}", i);
+            expected += yi.eps1eps2.unwrap_generic(Const::<4>, Const::<4>) * weight_of(*i, yi.re);
+        }
+        prop_assert!(
+            (hessian - expected).amax() <= 1e-10 * (1.0 + expected.amax()),
+            "{} vs {}", hessian, expected
+        );
+        prop_assert_eq!(hessian, hessian.transpose());
+    }
+
     /// The estimator's stage cost (value, gradient, Hessian) through the equation sensor's
-    /// program is the one through dual numbers.
+    /// program is the one through dual numbers, with the quadratic loss and with a
+    /// pseudo-Huber loss on the range (whose `rho'` scales that output's Hessian weight).
     #[test]
     fn the_estimator_cost_through_a_program_is_the_dual_numbers_one(
         x in proptest::array::uniform3(-3.0..3.0f64),
         k in 0usize..3,
+        huber in proptest::bool::ANY,
     ) {
         prop_assume!(x[0].hypot(x[1]) > 0.1);
-        let program = mhe_problem(range_bearing_equations());
-        let dual = mhe_problem(Hidden(range_bearing_equations()));
+        let mut program = mhe_problem(range_bearing_equations());
+        let mut dual = mhe_problem(Hidden(range_bearing_equations()));
+        if huber {
+            let losses = [Loss::PseudoHuber { delta: 0.5 }, Loss::Quadratic];
+            program.set_losses(&losses).unwrap();
+            dual.set_losses(&losses).unwrap();
+        }
         let u = [0.3, 0.1];
         let mut a = CostDerivatives::<3, 2>::default();
         let mut b = CostDerivatives::<3, 2>::default();
@@ -274,6 +365,62 @@ fn a_suite_with_an_equation_sensor_keeps_its_derivatives() {
 }
 
 #[test]
+fn zero_weights_skip_the_hessian_sweep() {
+    let sensor = rich_sensor();
+    let x = [0.4, -1.1, 0.3, 0.8];
+    let start = SMatrix::<f64, 4, 4>::identity() * 3.0;
+    let mut calls = Vec::new();
+    let mut hessian = start;
+    let mut weigh = |i: usize, _: f64, _: &SVector<f64, 4>| {
+        calls.push(i);
+        0.0
+    };
+    assert!(Measurement::<4>::measure_weighted(
+        &sensor,
+        &x,
+        &mut weigh,
+        &mut hessian
+    ));
+    assert_eq!(calls, (0..6).collect::<Vec<_>>());
+    assert_eq!(hessian, start);
+    // A wrong state dimension: no call, nothing added.
+    let program = sensor.program().expect("program");
+    let mut h3 = SMatrix::<f64, 3, 3>::zeros();
+    let mut called = false;
+    let mut weigh3 = |_: usize, _: f64, _: &SVector<f64, 3>| {
+        called = true;
+        1.0
+    };
+    let weigh3: &mut WeightedOutputSink<'_, 3> = &mut weigh3;
+    assert!(!program.weighted(&[0.0; 3], weigh3, &mut h3));
+    assert!(!called);
+    assert_eq!(h3, SMatrix::<f64, 3, 3>::zeros());
+}
+
+#[test]
+fn a_suite_sums_each_sensors_weighted_hessians() {
+    let suite = SensorSuite::new(vec![
+        Sensor::Heading(Heading { heading: 2 }),
+        Sensor::Equations(range_bearing_equations()),
+        Sensor::RangeBearing(RangeBearing::new(vec![[2.0, 1.0]], [0, 1])),
+        Sensor::Position(PositionFix { position: [0, 1] }),
+    ]);
+    let x = [1.2, -0.7, 0.4];
+    let start = SMatrix::<f64, 3, 3>::identity();
+    let (seen, fast) = weighted::<_, 3>(&suite, &x, start).expect("derivatives");
+    let (seen_ref, summed) = weighted::<_, 3>(&PerOutput(suite), &x, start).expect("derivatives");
+    assert_eq!(
+        seen.iter().map(|s| s.0).collect::<Vec<_>>(),
+        (0..7).collect::<Vec<_>>()
+    );
+    assert_eq!(seen, seen_ref);
+    assert!((fast - summed).amax() <= 1e-13, "{fast} vs {summed}");
+    // The equation sensor's range and bearing, and the built-in range and bearing, curve:
+    // the sum is not the start.
+    assert!((fast - start).amax() > 0.1);
+}
+
+#[test]
 fn running_a_program_does_not_allocate() {
     let sensor = rich_sensor();
     let x = [0.4, -1.1, 0.3, 0.8];
@@ -284,11 +431,21 @@ fn running_a_program_does_not_allocate() {
     assert!(Measurement::<4>::measure_derivatives(
         &sensor, &x, &mut sink
     ));
+    let mut hessian = SMatrix::<f64, 4, 4>::zeros();
+    let mut weigh = |i: usize, h: f64, _: &SVector<f64, 4>| weight_of(i, h);
+    assert!(Measurement::<4>::measure_weighted(
+        &sensor,
+        &x,
+        &mut weigh,
+        &mut hessian
+    ));
     let count = allocations(|| {
         for _ in 0..100 {
             Measurement::<4>::measure_derivatives(&sensor, &x, &mut sink);
+            Measurement::<4>::measure_weighted(&sensor, &x, &mut weigh, &mut hessian);
         }
     });
+    assert!(hessian.iter().all(|h| h.is_finite()));
     assert!(sum.is_finite());
     assert_eq!(count, 0, "allocations during 100 runs");
 }

@@ -220,6 +220,12 @@ pub struct PlanarPose {
 pub type OutputSink<'a, const NX: usize> =
     dyn FnMut(usize, f64, &SVector<f64, NX>, &SMatrix<f64, NX, NX>) + 'a;
 
+/// Receives one output's value `h_i(x)` and gradient at a time (see
+/// [`Measurement::measure_weighted`]) and returns the weight of that output's Hessian in
+/// the sum.
+pub type WeightedOutputSink<'a, const NX: usize> =
+    dyn FnMut(usize, f64, &SVector<f64, NX>) -> f64 + 'a;
+
 /// A measurement `y = h(x)` of a state with `NX` components; the number of outputs is known
 /// at run time ([`Measurement::outputs`]), so that sensors compose into a list
 /// ([`SensorSuite`]).
@@ -246,6 +252,30 @@ pub trait Measurement<const NX: usize> {
     /// supply them for speed (checked against automatic differentiation in their tests).
     fn measure_derivatives(&self, _x: &[f64; NX], _sink: &mut OutputSink<'_, NX>) -> bool {
         false
+    }
+
+    /// Optional derivatives for a cost that needs the outputs' Hessians only as one
+    /// weighted sum, with weights that depend on the values (a least-squares estimator's
+    /// `sum_i -2 w_i r_i hess h_i`): calls `weigh(i, h_i, grad h_i)` once for every output
+    /// `i`, in order, adds `sum_i c_i hess h_i` into `hessian`, `c_i` being what `weigh`
+    /// returned, and returns `true`.
+    ///
+    /// The default sums [`Measurement::measure_derivatives`]'s Hessians (and is `false`
+    /// when that is); a sensor that can sweep all its outputs' second derivatives at once
+    /// overrides it (an equation sensor's program does: one reverse sweep seeded with the
+    /// weights, instead of one per output).
+    fn measure_weighted(
+        &self,
+        x: &[f64; NX],
+        weigh: &mut WeightedOutputSink<'_, NX>,
+        hessian: &mut SMatrix<f64, NX, NX>,
+    ) -> bool {
+        self.measure_derivatives(x, &mut |i, h, grad, hess| {
+            let c = weigh(i, h, grad);
+            if c != 0.0 {
+                *hessian += hess * c;
+            }
+        })
     }
 
     /// Which outputs are angles (residuals `y - h(x)` are wrapped to (-pi, pi]), written

@@ -5,7 +5,8 @@ use super::error::EquationError;
 use super::model::{compile, symbols};
 use super::tape::Tape;
 use crate::model::codegen::OutputProgram;
-use crate::model::{Measurement, OutputSink, Scalar};
+use crate::model::{Measurement, OutputSink, Scalar, WeightedOutputSink};
+use nalgebra::SMatrix;
 use std::sync::Arc;
 
 /// A sensor written as equations of the state: `y = h(x)`.
@@ -114,8 +115,8 @@ impl EquationOutputs {
         &self.tape
     }
 
-    /// The recorded program of the outputs, which [`Measurement::measure_derivatives`]
-    /// runs; `None` for outputs that branch on their values (`min`, `max`), which the
+    /// The recorded program of the outputs, which [`Measurement::measure_derivatives`] and
+    /// [`Measurement::measure_weighted`] run; `None` for outputs that branch on their values (`min`, `max`), which the
     /// estimator differentiates with dual numbers instead.
     pub fn program(&self) -> Option<&OutputProgram> {
         self.program.as_deref()
@@ -129,6 +130,19 @@ impl EquationOutputs {
         sink: &mut OutputSink<'_, NX>,
     ) -> bool {
         self.program().is_some_and(|p| p.derivatives(x, sink))
+    }
+
+    /// The outputs' values and gradients at `x`, and their Hessians summed with the
+    /// weights `weigh` returns, from the program (see [`Measurement::measure_weighted`]):
+    /// `false` when the outputs have none or `x` is not of this sensor's state dimension.
+    pub fn output_weighted<const NX: usize>(
+        &self,
+        x: &[f64; NX],
+        weigh: &mut WeightedOutputSink<'_, NX>,
+        hessian: &mut SMatrix<f64, NX, NX>,
+    ) -> bool {
+        self.program()
+            .is_some_and(|p| p.weighted(x, weigh, hessian))
     }
 }
 
@@ -171,6 +185,15 @@ impl<const NX: usize> Measurement<NX> for EquationMeasurement<NX> {
 
     fn measure_derivatives(&self, x: &[f64; NX], sink: &mut OutputSink<'_, NX>) -> bool {
         self.outputs.output_derivatives(x, sink)
+    }
+
+    fn measure_weighted(
+        &self,
+        x: &[f64; NX],
+        weigh: &mut WeightedOutputSink<'_, NX>,
+        hessian: &mut SMatrix<f64, NX, NX>,
+    ) -> bool {
+        self.outputs.output_weighted(x, weigh, hessian)
     }
 
     fn angle_outputs(&self, out: &mut [bool]) {

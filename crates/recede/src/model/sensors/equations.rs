@@ -2,7 +2,8 @@
 //! joins a [`SensorSuite`](super::SensorSuite) like a built-in one.
 
 use crate::model::equations::EquationOutputs;
-use crate::model::{Measurement, OutputSink, Scalar};
+use crate::model::{Measurement, OutputSink, Scalar, WeightedOutputSink};
+use nalgebra::SMatrix;
 
 impl<const NX: usize> Measurement<NX> for EquationOutputs {
     fn outputs(&self) -> usize {
@@ -16,6 +17,15 @@ impl<const NX: usize> Measurement<NX> for EquationOutputs {
 
     fn measure_derivatives(&self, x: &[f64; NX], sink: &mut OutputSink<'_, NX>) -> bool {
         self.output_derivatives(x, sink)
+    }
+
+    fn measure_weighted(
+        &self,
+        x: &[f64; NX],
+        weigh: &mut WeightedOutputSink<'_, NX>,
+        hessian: &mut SMatrix<f64, NX, NX>,
+    ) -> bool {
+        self.output_weighted(x, weigh, hessian)
     }
 
     fn angle_outputs(&self, out: &mut [bool]) {

@@ -24,7 +24,8 @@ pub use heading::Heading;
 pub use position::PositionFix;
 pub use range_bearing::RangeBearing;
 
-use super::{Measurement, OutputSink, Scalar};
+use super::{Measurement, OutputSink, Scalar, WeightedOutputSink};
+use nalgebra::SMatrix;
 
 /// One built-in sensor.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +65,14 @@ impl<const NX: usize> Measurement<NX> for Sensor {
     }
     fn measure_derivatives(&self, x: &[f64; NX], sink: &mut OutputSink<'_, NX>) -> bool {
         each!(self, s => s.measure_derivatives(x, sink))
+    }
+    fn measure_weighted(
+        &self,
+        x: &[f64; NX],
+        weigh: &mut WeightedOutputSink<'_, NX>,
+        hessian: &mut SMatrix<f64, NX, NX>,
+    ) -> bool {
+        each!(self, s => s.measure_weighted(x, weigh, hessian))
     }
     fn angle_outputs(&self, out: &mut [bool]) {
         each!(self, s => Measurement::<NX>::angle_outputs(s, out))
@@ -143,6 +152,24 @@ impl<const NX: usize> Measurement<NX> for SensorSuite {
             let offset = self.offsets[i];
             let mut shifted = |o: usize, h: f64, g: &_, hh: &_| sink(offset + o, h, g, hh);
             if !s.measure_derivatives(x, &mut shifted) {
+                return false;
+            }
+        }
+        true
+    }
+    fn measure_weighted(
+        &self,
+        x: &[f64; NX],
+        weigh: &mut WeightedOutputSink<'_, NX>,
+        hessian: &mut SMatrix<f64, NX, NX>,
+    ) -> bool {
+        // Each sensor its own way (an equation sensor's one sweep, a built-in sensor's
+        // Hessians summed); as for `measure_derivatives`, one without sends the suite to
+        // dual numbers.
+        for (i, s) in self.sensors.iter().enumerate() {
+            let offset = self.offsets[i];
+            let mut shifted = |o: usize, h: f64, g: &_| weigh(offset + o, h, g);
+            if !s.measure_weighted(x, &mut shifted, hessian) {
                 return false;
             }
         }

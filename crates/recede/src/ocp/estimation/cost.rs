@@ -269,10 +269,12 @@ where
         )
     }
 
-    /// The measurement cost from the sensor's hand-written derivatives: with
-    /// `z_i = w_i r_i^2`, `r = y - h(x)`, `grad z_i = -2 w_i r_i grad h_i` and
+    /// The measurement cost from the sensor's own derivatives: with `z_i = w_i r_i^2`,
+    /// `r = y - h(x)`, `grad z_i = -2 w_i r_i grad h_i` and
     /// `hess z_i = 2 w_i (grad h_i grad h_i' - r_i hess h_i)`; the loss adds
-    /// `rho' hess z + rho'' grad z grad z'`. `None` when the sensor has none.
+    /// `rho' hess z + rho'' grad z grad z'`. The outputs' Hessians enter only through
+    /// `sum_i -2 w_i rho'_i r_i hess h_i`, which the sensor sums itself
+    /// ([`crate::model::Measurement::measure_weighted`]). `None` when the sensor has none.
     pub(super) fn state_cost_from_sensor(
         &self,
         k: usize,
@@ -284,32 +286,34 @@ where
         if !self.has_measurement(k) {
             return Some((value, g, h));
         }
-        let mut sink = |i: usize, hi: f64, grad: &SVector<f64, NX>, hess: &SMatrix<f64, NX, NX>| {
+        let mut curvature = SMatrix::<f64, NX, NX>::zeros();
+        let mut weigh = |i: usize, hi: f64, grad: &SVector<f64, NX>| -> f64 {
             let w = self.output_weight(k, i);
             if w == 0.0 {
-                return;
+                return 0.0;
             }
             let r = self.residual(k, i, hi);
             match self.losses[i] {
                 Loss::Quadratic => {
                     value += w * r * r;
                     g -= grad * (2.0 * w * r);
-                    h += (grad * grad.transpose() - hess * r) * (2.0 * w);
+                    h += grad * grad.transpose() * (2.0 * w);
+                    -2.0 * w * r
                 }
                 loss => {
                     let (rho, d1, d2) = loss.derivatives(w * r * r);
                     let gz = grad * (-2.0 * w * r);
                     value += rho;
                     g += gz * d1;
-                    h += (grad * grad.transpose() - hess * r) * (2.0 * w * d1)
-                        + gz * gz.transpose() * d2;
+                    h += grad * grad.transpose() * (2.0 * w * d1) + gz * gz.transpose() * d2;
+                    -2.0 * w * r * d1
                 }
             }
         };
-        if !self.sensor.measure_derivatives(x, &mut sink) {
+        if !self.sensor.measure_weighted(x, &mut weigh, &mut curvature) {
             return None;
         }
-        Some((value, g, h))
+        Some((value, g, h + curvature))
     }
 
     /// The Gauss-Newton Hessian `2 J' V J` of the measurement cost at stage `k`, each

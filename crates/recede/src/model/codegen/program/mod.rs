@@ -149,6 +149,43 @@ impl Program {
         })
     }
 
+    /// Runs the value and tangent passes at `inputs`, sets each output's weight to what
+    /// `weigh(i, scratch)` returns (in output order, so that a weight may depend on the
+    /// output's value and tangents), runs the Hessian passes when a weight is nonzero, and
+    /// hands the scratch array to `read` with whether they ran.
+    fn run_weighing<R>(
+        &self,
+        inputs: &[&[f64]],
+        mut weigh: impl FnMut(usize, &[f64]) -> f64,
+        read: impl FnOnce(&[f64], bool) -> R,
+    ) -> R {
+        SCRATCH.with(|cell| {
+            let mut guard = cell.borrow_mut();
+            let s = self.load(&mut guard, inputs, &[], &[]);
+            // SAFETY (for the kernels): as in `run`.
+            unsafe {
+                evaluate(&self.evals, s);
+                self.tangents.run(s);
+            }
+            let ws = self.weight_slot as usize;
+            let mut weighted = false;
+            for i in 0..self.outputs {
+                let w = weigh(i, s);
+                s[ws + i] = w;
+                weighted |= w != 0.0;
+            }
+            if weighted {
+                // SAFETY: as above.
+                unsafe {
+                    self.adjoints.run(s);
+                    self.curvatures.run(s);
+                    self.hessian.run(s);
+                }
+            }
+            read(s, weighted)
+        })
+    }
+
     /// The scratch array sized for the program, with the constants, `inputs` (blocks one
     /// after the other), `parameters` and the first weights `w` in their slots.
     fn load<'s>(

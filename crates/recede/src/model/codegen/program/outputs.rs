@@ -1,31 +1,42 @@
 //! A sensor's outputs `y = h(x)` as programs: what [`super::StepProgram`] is for a step,
-//! with one Hessian per output (what [`crate::model::Measurement::measure_derivatives`]
-//! hands on) instead of one weighted sum.
+//! in two forms: one Hessian per output (what
+//! [`crate::model::Measurement::measure_derivatives`] hands on), and one sum of the
+//! outputs' Hessians with weights chosen from their values (what
+//! [`crate::model::Measurement::measure_weighted`] hands on, and all a least-squares cost
+//! needs).
 
 use super::super::record::{self, Sym};
 use super::super::{recording_point, CodegenError};
 use super::Program;
 use crate::model::equations::EquationOutputs;
-use crate::model::{Measurement, OutputSink};
+use crate::model::{Measurement, OutputSink, WeightedOutputSink};
 use nalgebra::{SMatrix, SVector};
 
 /// The outputs `y = h(x)` of a sensor of `states` states, recorded once and run as
 /// programs of flat index lists at every point: each output's value, gradient and Hessian,
 /// with only their structurally nonzero entries computed.
 ///
-/// Each output has a program of its own over the operations it depends on (its cone), so
-/// that an output's Hessian costs its own reverse passes only; the subexpressions that
-/// outputs share (the offsets to one landmark) are evaluated once per output.
+/// For the Hessians one by one ([`OutputProgram::derivatives`]), each output has a program
+/// of its own over the operations it depends on (its cone), so that an output's Hessian
+/// costs its own reverse passes only; the subexpressions that outputs share (the offsets
+/// to one landmark) are evaluated once per output. For their weighted sum
+/// ([`OutputProgram::weighted`]), one program of all the outputs runs its value and
+/// tangent passes once, then a single reverse sweep seeded with the weights: the
+/// forward-over-reverse way, whose cost does not grow with the number of outputs.
 ///
 /// The sizes are run-time ones, as a sensor's number of outputs is: a sensor written as
 /// equations ([`EquationOutputs`]) keeps one, and so can a Rust sensor
-/// ([`OutputProgram::for_measurement`]), returning it from its
-/// [`Measurement::measure_derivatives`].
+/// ([`OutputProgram::for_measurement`]), answering its
+/// [`Measurement::measure_derivatives`] and [`Measurement::measure_weighted`] from it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputProgram {
     states: usize,
     /// One program per output, each with a single output.
     programs: Vec<Program>,
+    /// One program of every output, for the weighted sum.
+    whole: Program,
+    /// Where each output's gradient entries sit in `whole`'s Jacobian list.
+    rows: Vec<std::ops::Range<usize>>,
 }
 
 impl OutputProgram {
@@ -69,7 +80,22 @@ impl OutputProgram {
                 Program::new(&cone, &[output], states, 0)
             })
             .collect();
-        Ok(Self { states, programs })
+        let whole = Program::new(&graph, &outputs, states, 0);
+        // The Jacobian list is built output by output, so each output's entries are a run.
+        let rows = (0..outputs.len())
+            .map(|i| {
+                let of_i = |&(o, _, _): &(u32, u32, u32)| o as usize == i;
+                let start = whole.jacobian.iter().position(of_i);
+                let len = whole.jacobian.iter().filter(|e| of_i(e)).count();
+                start.map_or(0..0, |s| s..s + len)
+            })
+            .collect();
+        Ok(Self {
+            states,
+            programs,
+            whole,
+            rows,
+        })
     }
 
     /// The number of states the outputs read.
@@ -92,6 +118,48 @@ impl OutputProgram {
     /// [`super::StepProgram::flops`] counts them.
     pub fn flops(&self) -> usize {
         self.programs.iter().map(|p| p.flops(true)).sum()
+    }
+
+    /// The floating-point operations of one [`OutputProgram::weighted`] call with a
+    /// nonzero weight, counted the same way.
+    pub fn weighted_flops(&self) -> usize {
+        self.whole.flops(true)
+    }
+
+    /// Calls `weigh(i, h_i, grad h_i)` for every output `i` at `x`, in order, adds
+    /// `sum_i c_i hess h_i` into `hessian`, `c_i` being what `weigh` returned for output
+    /// `i`, and returns `true`; `false` (and no call) when `NX` is not
+    /// [`OutputProgram::states`]. The Hessian passes run once, and only when a weight is
+    /// nonzero.
+    pub fn weighted<const NX: usize>(
+        &self,
+        x: &[f64; NX],
+        weigh: &mut WeightedOutputSink<'_, NX>,
+        hessian: &mut SMatrix<f64, NX, NX>,
+    ) -> bool {
+        if NX != self.states {
+            return false;
+        }
+        let p = &self.whole;
+        let weigh_output = |i: usize, s: &[f64]| {
+            let mut grad = SVector::<f64, NX>::zeros();
+            for &(_, j, t) in &p.jacobian[self.rows[i].clone()] {
+                grad[j as usize] = s[t as usize];
+            }
+            weigh(i, s[p.values[i] as usize], &grad)
+        };
+        p.run_weighing(&[x], weigh_output, |s, weighted| {
+            if weighted {
+                for &(r, c, h) in &p.hessian_entries {
+                    let (r, c, h) = (r as usize, c as usize, s[h as usize]);
+                    hessian[(r, c)] += h;
+                    if r != c {
+                        hessian[(c, r)] += h;
+                    }
+                }
+            }
+        });
+        true
     }
 
     /// Calls `sink(i, h_i, grad h_i, hess h_i)` for every output `i` at `x`, in order, and
