@@ -14,7 +14,8 @@
 //!   (`Measurement::measure_weighted`, one reverse sweep of the whole program) match
 //!   hyper-dual numbers, add to what the matrix held, skip the sweep when every weight is
 //!   zero, and agree with the per-output Hessians summed in a suite; the estimator's cost
-//!   with a pseudo-Huber loss through it is the dual numbers' one.
+//!   with a pseudo-Huber loss through it, and its Gauss-Newton Hessian, are the dual
+//!   numbers' ones.
 //! - Each output runs only the operations it depends on, and running the programs
 //!   allocates nothing after the first call.
 
@@ -31,7 +32,7 @@ use recede::model::{
     Discretized, Heading, Integrator, Measurement, OutputSink, PositionFix, RangeBearing, Scalar,
     Sensor, SensorSuite, Unicycle, WeightedOutputSink,
 };
-use recede::ocp::{CostDerivatives, Loss, MheProblem, Ocp};
+use recede::ocp::{CostDerivatives, Loss, MheProblem, Ocp, StageHessian};
 
 fn names(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
@@ -283,6 +284,17 @@ proptest! {
             (a.hessian.xx - b.hessian.xx).amax() <= 1e-8 * (1.0 + b.hessian.xx.amax()),
             "{} vs {}", a.hessian.xx, b.hessian.xx
         );
+        // The Gauss-Newton Hessian, from the program's gradients (its Hessian sweep
+        // skipped), is the dual numbers' too.
+        let mut ga = StageHessian::<3, 2>::default();
+        let mut gb = StageHessian::<3, 2>::default();
+        prop_assert!(program.gauss_newton_stage(k, &x, &u, &mut ga));
+        prop_assert!(dual.gauss_newton_stage(k, &x, &u, &mut gb));
+        prop_assert!(
+            (ga.xx - gb.xx).amax() <= 1e-9 * (1.0 + gb.xx.amax()),
+            "{} vs {}", ga.xx, gb.xx
+        );
+        prop_assert!(ga.xx.amax() > 0.0);
     }
 }
 

@@ -318,6 +318,10 @@ where
 
     /// The Gauss-Newton Hessian `2 J' V J` of the measurement cost at stage `k`, each
     /// channel scaled by `rho'` of its loss when `robust` (iteratively reweighted).
+    ///
+    /// The Jacobian rows come from the sensor's own derivatives when it has them (asked
+    /// with every Hessian weight zero, so that an output program skips its second-order
+    /// sweep), else from dual numbers.
     pub(super) fn measurement_gn(
         &self,
         k: usize,
@@ -326,6 +330,24 @@ where
     ) -> SMatrix<f64, NX, NX> {
         if !self.has_measurement(k) {
             return SMatrix::zeros();
+        }
+        let mut h = SMatrix::<f64, NX, NX>::zeros();
+        let mut weigh = |i: usize, hi: f64, grad: &SVector<f64, NX>| -> f64 {
+            let wi = self.output_weight(k, i);
+            if wi != 0.0 {
+                let ri = self.residual(k, i, hi);
+                let scale = if robust {
+                    self.losses[i].derivatives(wi * ri * ri).1
+                } else {
+                    1.0
+                };
+                h += grad * grad.transpose() * (2.0 * wi * scale);
+            }
+            0.0
+        };
+        let mut unused = SMatrix::<f64, NX, NX>::zeros();
+        if self.sensor.measure_weighted(x, &mut weigh, &mut unused) {
+            return h;
         }
         let xd: [DualSVec64<NX>; NX] =
             std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
