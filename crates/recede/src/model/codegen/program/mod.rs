@@ -36,6 +36,7 @@ use super::CodegenError;
 use crate::model::discrete::integrate;
 use crate::model::{Dynamics, Integrator, StepDerivatives, StepModel};
 use kernels::{evaluate, Eval, Pairs, Sums};
+use nalgebra::{SMatrix, SVector};
 use std::cell::RefCell;
 
 pub use outputs::OutputProgram;
@@ -120,49 +121,23 @@ impl Program {
         }
     }
 
-    /// Runs the program at `inputs` (`self.inputs` entries) and `parameters`, with output
-    /// weights `w` (`self.outputs` entries, or none), and hands the scratch array to `read`
-    /// with a view of where the results are.
+    /// Runs the program at `inputs` (`self.inputs` entries) and `parameters`: the value and
+    /// tangent passes, then each output's weight set to what `weigh(i, scratch)` returns
+    /// (in output order, so that a weight may depend on the output's value and tangents),
+    /// then the Hessian passes when a weight is nonzero; hands the scratch array to `read`
+    /// with whether they ran.
     fn run<R>(
         &self,
         inputs: &[&[f64]],
         parameters: &[f64],
-        w: &[f64],
-        weighted: bool,
-        read: impl FnOnce(&[f64]) -> R,
-    ) -> R {
-        SCRATCH.with(|cell| {
-            let mut guard = cell.borrow_mut();
-            let s = self.load(&mut guard, inputs, parameters, w);
-            // SAFETY (for the kernels): every slot an instruction names is below
-            // `self.slots` (checked when the program was built), the length of `s`.
-            unsafe {
-                evaluate(&self.evals, s);
-                self.tangents.run(s);
-                if weighted {
-                    self.adjoints.run(s);
-                    self.curvatures.run(s);
-                    self.hessian.run(s);
-                }
-            }
-            read(s)
-        })
-    }
-
-    /// Runs the value and tangent passes at `inputs`, sets each output's weight to what
-    /// `weigh(i, scratch)` returns (in output order, so that a weight may depend on the
-    /// output's value and tangents), runs the Hessian passes when a weight is nonzero, and
-    /// hands the scratch array to `read` with whether they ran.
-    fn run_weighing<R>(
-        &self,
-        inputs: &[&[f64]],
         mut weigh: impl FnMut(usize, &[f64]) -> f64,
         read: impl FnOnce(&[f64], bool) -> R,
     ) -> R {
         SCRATCH.with(|cell| {
             let mut guard = cell.borrow_mut();
-            let s = self.load(&mut guard, inputs, &[], &[]);
-            // SAFETY (for the kernels): as in `run`.
+            let s = self.load(&mut guard, inputs, parameters);
+            // SAFETY (for the kernels): every slot an instruction names is below
+            // `self.slots` (checked when the program was built), the length of `s`.
             unsafe {
                 evaluate(&self.evals, s);
                 self.tangents.run(s);
@@ -187,13 +162,12 @@ impl Program {
     }
 
     /// The scratch array sized for the program, with the constants, `inputs` (blocks one
-    /// after the other), `parameters` and the first weights `w` in their slots.
+    /// after the other) and `parameters` in their slots.
     fn load<'s>(
         &self,
         scratch: &'s mut Vec<f64>,
         inputs: &[&[f64]],
         parameters: &[f64],
-        w: &[f64],
     ) -> &'s mut [f64] {
         if scratch.len() < self.slots {
             scratch.resize(self.slots, 0.0);
@@ -206,9 +180,29 @@ impl Program {
             at += block.len();
         }
         s[at..at + parameters.len()].copy_from_slice(parameters);
-        let ws = self.weight_slot as usize;
-        s[ws..ws + w.len()].copy_from_slice(w);
         s
+    }
+
+    /// The gradient of the output whose Jacobian entries are `entries`, read from the
+    /// scratch array after a run.
+    fn gradient<const NX: usize>(entries: &[(u32, u32, u32)], s: &[f64]) -> SVector<f64, NX> {
+        let mut grad = SVector::<f64, NX>::zeros();
+        for &(_, j, t) in entries {
+            grad[j as usize] = s[t as usize];
+        }
+        grad
+    }
+
+    /// Adds the Hessian, read from the scratch array after a weighted run, into `m`: each
+    /// lower-triangle entry and its mirror.
+    fn add_hessian<const NX: usize>(&self, s: &[f64], m: &mut SMatrix<f64, NX, NX>) {
+        for &(r, c, h) in &self.hessian_entries {
+            let (r, c, h) = (r as usize, c as usize, s[h as usize]);
+            m[(r, c)] += h;
+            if r != c {
+                m[(c, r)] += h;
+            }
+        }
     }
 }
 
@@ -289,38 +283,42 @@ impl<const NX: usize, const NU: usize> StepProgram<NX, NU> {
         w: &[f64; NX],
     ) -> StepDerivatives<NX, NU> {
         let p = &self.program;
-        let weighted = w.iter().any(|&wi| wi != 0.0);
         let parameters = [dt];
-        p.run(&[x, u], &parameters[..p.parameters], w, weighted, |s| {
-            let mut d = StepDerivatives::zeros();
-            for (i, &v) in p.values.iter().enumerate() {
-                d.f[i] = s[v as usize];
-            }
-            for &(i, j, t) in &p.jacobian {
-                let (i, j) = (i as usize, j as usize);
-                if j < NX {
-                    d.a[(i, j)] = s[t as usize];
-                } else {
-                    d.b[(i, j - NX)] = s[t as usize];
+        p.run(
+            &[x, u],
+            &parameters[..p.parameters],
+            |i, _| w[i],
+            |s, weighted| {
+                let mut d = StepDerivatives::zeros();
+                for (i, &v) in p.values.iter().enumerate() {
+                    d.f[i] = s[v as usize];
                 }
-            }
-            if weighted {
-                for &(i, j, h) in &p.hessian_entries {
-                    let (i, j, h) = (i as usize, j as usize, s[h as usize]);
-                    match (i < NX, j < NX) {
-                        (true, _) => {
-                            d.hxx[(i, j)] = h;
-                            d.hxx[(j, i)] = h;
-                        }
-                        (false, true) => d.hux[(i - NX, j)] = h,
-                        (false, false) => {
-                            d.huu[(i - NX, j - NX)] = h;
-                            d.huu[(j - NX, i - NX)] = h;
+                for &(i, j, t) in &p.jacobian {
+                    let (i, j) = (i as usize, j as usize);
+                    if j < NX {
+                        d.a[(i, j)] = s[t as usize];
+                    } else {
+                        d.b[(i, j - NX)] = s[t as usize];
+                    }
+                }
+                if weighted {
+                    for &(i, j, h) in &p.hessian_entries {
+                        let (i, j, h) = (i as usize, j as usize, s[h as usize]);
+                        match (i < NX, j < NX) {
+                            (true, _) => {
+                                d.hxx[(i, j)] = h;
+                                d.hxx[(j, i)] = h;
+                            }
+                            (false, true) => d.hux[(i - NX, j)] = h,
+                            (false, false) => {
+                                d.huu[(i - NX, j - NX)] = h;
+                                d.huu[(j - NX, i - NX)] = h;
+                            }
                         }
                     }
                 }
-            }
-            d
-        })
+                d
+            },
+        )
     }
 }

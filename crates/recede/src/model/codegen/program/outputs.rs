@@ -10,7 +10,7 @@ use super::super::{recording_point, CodegenError};
 use super::Program;
 use crate::model::equations::EquationOutputs;
 use crate::model::{Measurement, OutputSink, WeightedOutputSink};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 /// The outputs `y = h(x)` of a sensor of `states` states, recorded once and run as
 /// programs of flat index lists at every point: each output's value, gradient and Hessian,
@@ -142,21 +142,12 @@ impl OutputProgram {
         }
         let p = &self.whole;
         let weigh_output = |i: usize, s: &[f64]| {
-            let mut grad = SVector::<f64, NX>::zeros();
-            for &(_, j, t) in &p.jacobian[self.rows[i].clone()] {
-                grad[j as usize] = s[t as usize];
-            }
+            let grad = Program::gradient::<NX>(&p.jacobian[self.rows[i].clone()], s);
             weigh(i, s[p.values[i] as usize], &grad)
         };
-        p.run_weighing(&[x], weigh_output, |s, weighted| {
+        p.run(&[x], &[], weigh_output, |s, weighted| {
             if weighted {
-                for &(r, c, h) in &p.hessian_entries {
-                    let (r, c, h) = (r as usize, c as usize, s[h as usize]);
-                    hessian[(r, c)] += h;
-                    if r != c {
-                        hessian[(c, r)] += h;
-                    }
-                }
+                p.add_hessian(s, hessian);
             }
         });
         true
@@ -173,19 +164,17 @@ impl OutputProgram {
             return false;
         }
         for (i, p) in self.programs.iter().enumerate() {
-            p.run(&[x], &[], &[1.0], true, |s| {
-                let mut grad = SVector::<f64, NX>::zeros();
-                for &(_, j, t) in &p.jacobian {
-                    grad[j as usize] = s[t as usize];
-                }
-                let mut hess = SMatrix::<f64, NX, NX>::zeros();
-                for &(r, c, h) in &p.hessian_entries {
-                    let (r, c, h) = (r as usize, c as usize, s[h as usize]);
-                    hess[(r, c)] = h;
-                    hess[(c, r)] = h;
-                }
-                sink(i, s[p.values[0] as usize], &grad, &hess);
-            });
+            p.run(
+                &[x],
+                &[],
+                |_, _| 1.0,
+                |s, _| {
+                    let grad = Program::gradient::<NX>(&p.jacobian, s);
+                    let mut hess = SMatrix::<f64, NX, NX>::zeros();
+                    p.add_hessian(s, &mut hess);
+                    sink(i, s[p.values[0] as usize], &grad, &hess);
+                },
+            );
         }
         true
     }
