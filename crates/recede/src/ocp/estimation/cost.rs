@@ -333,16 +333,7 @@ where
         }
         let mut h = SMatrix::<f64, NX, NX>::zeros();
         let mut weigh = |i: usize, hi: f64, grad: &SVector<f64, NX>| -> f64 {
-            let wi = self.output_weight(k, i);
-            if wi != 0.0 {
-                let ri = self.residual(k, i, hi);
-                let scale = if robust {
-                    self.losses[i].derivatives(wi * ri * ri).1
-                } else {
-                    1.0
-                };
-                h += grad * grad.transpose() * (2.0 * wi * scale);
-            }
+            self.add_gauss_newton_term(k, i, hi, grad, robust, &mut h);
             0.0
         };
         let mut unused = SMatrix::<f64, NX, NX>::zeros();
@@ -353,22 +344,36 @@ where
             std::array::from_fn(|i| DualSVec64::<NX>::from_re(x[i]).derivative(i));
         self.with_measurement(&xd, |hs| {
             let mut h = SMatrix::<f64, NX, NX>::zeros();
-            for (i, &hi) in hs.iter().enumerate() {
-                let wi = self.output_weight(k, i);
-                if wi != 0.0 {
-                    let ri = self.residual(k, i, hi);
-                    let scale = if robust {
-                        self.losses[i].derivatives(wi * ri.re * ri.re).1
-                    } else {
-                        1.0
-                    };
-                    let j: SVector<f64, NX> =
-                        ri.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
-                    h += j * j.transpose() * (2.0 * wi * scale);
-                }
+            for (i, hi) in hs.iter().enumerate() {
+                let grad = hi.eps.unwrap_generic(nalgebra::Const::<NX>, nalgebra::U1);
+                self.add_gauss_newton_term(k, i, hi.re, &grad, robust, &mut h);
             }
             h
         })
+    }
+
+    /// Adds output `i`'s Gauss-Newton term at stage `k`, `2 w_i rho'_i grad h_i grad h_i'`
+    /// (`rho'_i = 1` unless `robust`), for its value `hi` and gradient `grad`, into `h`.
+    fn add_gauss_newton_term(
+        &self,
+        k: usize,
+        i: usize,
+        hi: f64,
+        grad: &SVector<f64, NX>,
+        robust: bool,
+        h: &mut SMatrix<f64, NX, NX>,
+    ) {
+        let wi = self.output_weight(k, i);
+        if wi == 0.0 {
+            return;
+        }
+        let ri = self.residual(k, i, hi);
+        let scale = if robust {
+            self.losses[i].derivatives(wi * ri * ri).1
+        } else {
+            1.0
+        };
+        *h += grad * grad.transpose() * (2.0 * wi * scale);
     }
 
     /// The process-noise cost `|v - c_k|^2_W` and its gradient at stage `k`.
